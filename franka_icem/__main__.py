@@ -1,0 +1,3 @@
+from franka_icem.cli import main
+
+main()

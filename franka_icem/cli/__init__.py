@@ -1,0 +1,12 @@
+"""The ``franka-icem`` command line: a thin typer layer over the library.
+
+Each command group lives in its own module and registers itself on :data:`app`; every command
+parses options into the library's config dataclasses and calls one library function.
+"""
+
+from __future__ import annotations
+
+from franka_icem.cli import info as _info  # noqa: F401  (registers commands)
+from franka_icem.cli._app import app, main
+
+__all__ = ["app", "main"]

@@ -1,0 +1,54 @@
+"""Exception hierarchy of franka-icem.
+
+Every error the library raises on purpose derives from :class:`FrankaIcemError`, so a caller can
+catch one type. Messages name the bad value and, where there is a fixed set, the valid choices.
+"""
+
+from __future__ import annotations
+
+__all__ = [
+    "ConfigError",
+    "FrankaIcemError",
+    "IKError",
+    "ModelError",
+    "PlanningError",
+    "TimeParameterizationError",
+    "TrajectoryFormatError",
+    "ValidationFailed",
+]
+
+
+class FrankaIcemError(Exception):
+    """Root of all errors raised by franka-icem."""
+
+
+class ConfigError(FrankaIcemError, ValueError):
+    """A configuration value, option or file field is invalid."""
+
+
+class ModelError(FrankaIcemError):
+    """A robot or scene model cannot be found, parsed or compiled."""
+
+
+class PlanningError(FrankaIcemError):
+    """The planner cannot run (bad setup), not merely an unsuccessful plan."""
+
+
+class IKError(FrankaIcemError):
+    """Differential IK cannot follow the plan within tolerance or limits."""
+
+
+class TimeParameterizationError(FrankaIcemError):
+    """A path cannot be time-parameterised under the given limits."""
+
+
+class TrajectoryFormatError(FrankaIcemError, ValueError):
+    """A trajectory or plan file is malformed."""
+
+
+class ValidationFailed(FrankaIcemError):
+    """A trajectory violates limits; carries the report."""
+
+    def __init__(self, message: str, report: object | None = None) -> None:
+        super().__init__(message)
+        self.report = report
