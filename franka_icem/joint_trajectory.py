@@ -110,8 +110,8 @@ class JointTrajectory:
         Returns:
             (t (N,) [s], q (N, 7) [rad], dq (N, 7) [rad/s], ddq (N, 7) [rad/s^2]).
         """
-        q = np.concatenate([s.q for s in self.segments])
-        dq = np.concatenate([s.dq for s in self.segments])
-        ddq = np.concatenate([s.ddq for s in self.segments])
-        t = np.arange(q.shape[0]) * SAMPLE_PERIOD
+        q: Array = np.concatenate([s.q for s in self.segments])
+        dq: Array = np.concatenate([s.dq for s in self.segments])
+        ddq: Array = np.concatenate([s.ddq for s in self.segments])
+        t = np.arange(q.shape[0], dtype=np.float64) * SAMPLE_PERIOD
         return t, q, dq, ddq
