@@ -1,0 +1,154 @@
+"""Planner configuration: one frozen dataclass for the whole CEM family.
+
+Defaults are the iCEM reference implementation's settings for Fetch Pick&Place (Pinneri et al.
+2020): N = 40 samples, K = 10 elites, 3 iterations, horizon 30, momentum 0.1, init_std 0.5,
+colored noise beta = 3, population decay 1.25, 30 % of the elites shifted, elites kept, the mean
+as a candidate. The iCEM+TL paper uses K = 20 with 6 shifted + 10 transferred + 4 sampled.
+"""
+
+from __future__ import annotations
+
+import dataclasses
+from dataclasses import dataclass
+from typing import Any, Literal
+
+from franka_icem.errors import ConfigError
+
+__all__ = ["PlannerConfig", "TransferConfig"]
+
+TransferAlignment = Literal["clamp", "stop", "phase"]
+
+
+@dataclass(frozen=True)
+class TransferConfig:
+    """How iCEM+TL reuses an upstream task's solution.
+
+    Attributes:
+        num_transferred: upstream elite sequences injected at every step (paper: 10).
+        elite_split: (shifted, transferred, sampled) quotas of the elite set (paper: 6, 10, 4).
+            The K elites of an iteration are the best ``shifted`` of the reused (shifted or
+            kept) sequences, the best ``transferred`` of the upstream sequences and the best
+            ``sampled`` of the fresh samples; a quota that cannot be filled is filled from the
+            best remaining candidates. ``None`` lets all candidates compete for the K places.
+        init_distribution: initialise mean and std at t = 0 from the upstream elite
+            distribution (the paper's first transfer).
+        alignment: which upstream step's elites serve downstream step t:
+            ``"clamp"``: upstream step min(t, T_up - 1) (after the upstream episode ended, its
+            last elites keep guiding); ``"stop"``: upstream step t while t < T_up, none after;
+            ``"phase"``: upstream step round(t * T_up / T_down), i.e. the same fraction of
+            the episode (needs the downstream episode length).
+        std_floor: lower bound on the std initialised from the upstream distribution, so the
+            search does not collapse on an upstream solution [-].
+    """
+
+    num_transferred: int = 10
+    elite_split: tuple[int, int, int] | None = (6, 10, 4)
+    init_distribution: bool = True
+    alignment: TransferAlignment = "clamp"
+    std_floor: float = 0.05
+
+    def __post_init__(self) -> None:
+        if self.num_transferred < 0:
+            raise ConfigError(f"num_transferred must be >= 0, got {self.num_transferred}")
+        if self.elite_split is not None:
+            split = tuple(int(v) for v in self.elite_split)
+            if len(split) != 3 or min(split) < 0:
+                raise ConfigError(
+                    f"elite_split must be three counts >= 0 (shifted, transferred, sampled), "
+                    f"got {self.elite_split!r}"
+                )
+            object.__setattr__(self, "elite_split", split)
+        if self.alignment not in ("clamp", "stop", "phase"):
+            raise ConfigError(
+                f"transfer alignment must be one of 'clamp', 'stop', 'phase', got {self.alignment!r}"
+            )
+        if not 0.0 <= self.std_floor <= 1.0:
+            raise ConfigError(f"std_floor must lie in [0, 1], got {self.std_floor!r}")
+
+
+@dataclass(frozen=True)
+class PlannerConfig:
+    """Settings of Random Shooting, CEM, iCEM and iCEM+TL.
+
+    Attributes:
+        samples: population size N of the first iteration.
+        elites: elite set size K.
+        iterations: CEM iterations I per control step.
+        horizon: planning horizon h [control steps].
+        momentum: alpha in ``mean = (1 - alpha) * elite_mean + alpha * mean`` (same for std).
+        init_std: initial std as a fraction of the half action range.
+        noise_beta: colored-noise exponent beta (0 = white).
+        population_decay: gamma; iteration i samples ``max(2K, N / gamma^i)`` sequences.
+        fraction_elites_reused: share of the previous step's elites shifted into iteration 0.
+        keep_elites: carry the elites of iteration i into iteration i + 1 (not re-simulated).
+        shift_elites: shift the previous step's elites one step in time into the next step.
+        use_mean_actions: add the mean itself as a candidate in the last iteration.
+        shift_mean: shift the mean one step in time between control steps (else reset it).
+        reset_std: reset the std to ``init_std`` between control steps.
+        execute_best: execute the first action of the best sequence seen in the step (iCEM);
+            False executes the first action of the final mean (plain CEM).
+        threads: physics threads for the batched rollouts (0 = all cores).
+        transfer: iCEM+TL settings (ignored by the other planners).
+    """
+
+    samples: int = 40
+    elites: int = 10
+    iterations: int = 3
+    horizon: int = 30
+    momentum: float = 0.1
+    init_std: float = 0.5
+    noise_beta: float = 3.0
+    population_decay: float = 1.25
+    fraction_elites_reused: float = 0.3
+    keep_elites: bool = True
+    shift_elites: bool = True
+    use_mean_actions: bool = True
+    shift_mean: bool = True
+    reset_std: bool = True
+    execute_best: bool = True
+    threads: int = 0
+    transfer: TransferConfig = dataclasses.field(default_factory=TransferConfig)
+
+    def __post_init__(self) -> None:
+        def bad(name: str, rule: str) -> ConfigError:
+            return ConfigError(f"{name} must be {rule}, got {getattr(self, name)!r}")
+
+        for name in ("samples", "elites", "iterations", "horizon"):
+            value = getattr(self, name)
+            if not isinstance(value, int) or isinstance(value, bool) or value < 1:
+                raise bad(name, "an integer >= 1")
+        if self.elites > self.samples:
+            raise ConfigError(
+                f"elites ({self.elites}) must not exceed samples ({self.samples}): "
+                "the elite set is chosen from the samples"
+            )
+        if not 0.0 <= self.momentum < 1.0:
+            raise bad("momentum", "in [0, 1)")
+        if not 0.0 < self.init_std:
+            raise bad("init_std", "> 0")
+        if not (self.noise_beta >= 0.0):
+            raise bad("noise_beta", ">= 0")
+        if not self.population_decay >= 1.0:
+            raise bad("population_decay", ">= 1")
+        if not 0.0 <= self.fraction_elites_reused <= 1.0:
+            raise bad("fraction_elites_reused", "in [0, 1]")
+        if self.threads < 0:
+            raise bad("threads", ">= 0 (0 = all cores)")
+
+    def replace(self, **changes: Any) -> PlannerConfig:
+        """A copy with some fields changed (validated again)."""
+        return dataclasses.replace(self, **changes)
+
+    def population(self, iteration: int) -> int:
+        """Number of fresh samples in ``iteration`` (population decay)."""
+        n = self.samples / (self.population_decay**iteration)
+        return max(2 * self.elites, int(n)) if iteration > 0 else self.samples
+
+    def max_population(self, extra: int = 0) -> int:
+        """Largest number of sequences simulated in one iteration, with ``extra`` injected."""
+        reused = int(self.elites * self.fraction_elites_reused) if self.shift_elites else 0
+        return max(self.population(i) for i in range(self.iterations)) + reused + 1 + extra
+
+    def to_dict(self) -> dict[str, Any]:
+        """Plain dictionary (for plan metadata)."""
+        return dataclasses.asdict(self)

@@ -1,0 +1,148 @@
+"""Model-predictive control: run a planner on a system until success or the episode limit."""
+
+from __future__ import annotations
+
+import logging
+import time
+from collections.abc import Callable
+from dataclasses import dataclass
+from typing import Protocol
+
+import numpy as np
+from numpy.typing import NDArray
+
+from franka_icem.planners.base import Planner, StepInfo
+from franka_icem.planners.transfer import TransferRecorder
+
+__all__ = ["MPCProgress", "MPCResult", "MPCSystem", "run_mpc"]
+
+log = logging.getLogger(__name__)
+
+Array = NDArray[np.float64]
+
+
+class MPCSystem(Protocol):
+    """The "real" system the planner controls (for franka-icem: the twin's own MjData)."""
+
+    def get_state(self) -> Array:
+        """(nstate,) mjSTATE_INTEGRATION vector."""
+        ...
+
+    def step(self, action: Array) -> None:
+        """Apply one action for one control step."""
+        ...
+
+    def is_success(self) -> bool:
+        """Whether the task's success test holds now."""
+        ...
+
+
+@dataclass(frozen=True)
+class MPCProgress:
+    """Progress of an MPC run after one control step (passed to the progress callback)."""
+
+    step: int
+    max_steps: int
+    best_return: float
+    rollouts_per_s: float
+    physics_steps_per_s: float
+    elapsed: float
+    success: bool
+
+
+@dataclass(frozen=True)
+class MPCResult:
+    """Outcome of an MPC episode.
+
+    Attributes:
+        actions: (T, d) the executed actions.
+        success: whether the success test held when the run stopped.
+        steps: T, control steps executed.
+        wall_time: [s] planning and stepping time.
+        planning_time: [s] time inside the planner.
+        physics_steps: physics steps the planner simulated.
+        rollouts: sequences the planner simulated.
+        best_returns: (T,) best return seen at each step.
+    """
+
+    actions: Array
+    success: bool
+    steps: int
+    wall_time: float
+    planning_time: float
+    physics_steps: int
+    rollouts: int
+    best_returns: Array
+
+
+def run_mpc(
+    system: MPCSystem,
+    planner: Planner,
+    max_steps: int,
+    progress: Callable[[MPCProgress], None] | None = None,
+    recorder: TransferRecorder | None = None,
+    stop_on_success: bool = True,
+    on_step: Callable[[int, StepInfo], None] | None = None,
+) -> MPCResult:
+    """Plan and execute until the system reports success or ``max_steps`` steps.
+
+    Args:
+        system: the controlled system.
+        planner: a freshly reset planner.
+        max_steps: episode limit [control steps].
+        progress: called after every step.
+        recorder: if given, records each step's elites and distribution (transfer libraries).
+        stop_on_success: stop as soon as the success test holds.
+        on_step: called with (step, StepInfo) after every step.
+
+    Returns:
+        The executed actions and statistics.
+    """
+    actions: list[Array] = []
+    best: list[float] = []
+    physics = rollouts = 0
+    planning_time = 0.0
+    start = time.perf_counter()
+    success = system.is_success()
+    for t in range(max_steps):
+        if success and stop_on_success:
+            break
+        t0 = time.perf_counter()
+        action = planner.plan(system.get_state())
+        planning_time += time.perf_counter() - t0
+        info = planner.last
+        assert info is not None
+        system.step(action)
+        actions.append(action)
+        best.append(info.best_return)
+        physics += info.physics_steps
+        rollouts += info.rollouts
+        if recorder is not None:
+            recorder.record(info.elites, info.elite_returns, info.mean, info.std)
+        success = system.is_success()
+        if on_step is not None:
+            on_step(t, info)
+        if progress is not None:
+            elapsed = time.perf_counter() - start
+            progress(
+                MPCProgress(
+                    step=t + 1,
+                    max_steps=max_steps,
+                    best_return=info.best_return,
+                    rollouts_per_s=rollouts / max(planning_time, 1e-9),
+                    physics_steps_per_s=physics / max(planning_time, 1e-9),
+                    elapsed=elapsed,
+                    success=success,
+                )
+            )
+    d = planner.problem.action_dim
+    return MPCResult(
+        actions=np.asarray(actions, dtype=np.float64).reshape(-1, d),
+        success=bool(success),
+        steps=len(actions),
+        wall_time=time.perf_counter() - start,
+        planning_time=planning_time,
+        physics_steps=physics,
+        rollouts=rollouts,
+        best_returns=np.asarray(best, dtype=np.float64),
+    )

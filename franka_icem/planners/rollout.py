@@ -1,0 +1,107 @@
+"""Batched open-loop evaluation of action sequences with ``mujoco.batch``.
+
+All candidates of an iteration are simulated in one native call per control step, on all
+threads, from the exact current state; no ``MjData`` is allocated per candidate. Between control
+steps Python only maps actions to controls (numpy over the population) and copies qpos/qvel.
+"""
+
+from __future__ import annotations
+
+import logging
+from dataclasses import dataclass
+
+import mujoco
+import mujoco.batch
+import numpy as np
+from numpy.typing import NDArray
+
+from franka_icem.errors import PlanningError
+from franka_icem.planners.problem import RolloutProblem
+
+__all__ = ["BatchRollout", "RolloutResult"]
+
+log = logging.getLogger(__name__)
+
+Array = NDArray[np.float64]
+
+
+@dataclass(frozen=True)
+class RolloutResult:
+    """Outcome of simulating n action sequences.
+
+    Attributes:
+        returns: (n,) sum of rewards over the horizon.
+        rewards: (n, h) per-step rewards.
+        qpos: (n, h, nq) state after each control step.
+        qvel: (n, h, nv).
+    """
+
+    returns: Array
+    rewards: Array
+    qpos: Array
+    qvel: Array
+
+
+class BatchRollout:
+    """Simulates populations of action sequences of one RolloutProblem.
+
+    Args:
+        problem: the planning problem.
+        max_population: the most sequences one call will simulate.
+        threads: physics threads (0 = all cores).
+    """
+
+    def __init__(self, problem: RolloutProblem, max_population: int, threads: int = 0) -> None:
+        if max_population < 1:
+            raise PlanningError(f"max_population must be >= 1, got {max_population}")
+        self.problem = problem
+        self.max_population = int(max_population)
+        self.batch = mujoco.batch.Batch(problem.model, nsim=self.max_population, nthread=threads)
+        self._qpos = self.batch.bind("qpos")
+        self._qvel = self.batch.bind("qvel")
+        self._ctrl = self.batch.bind("ctrl")
+        self._ids = [np.arange(n, dtype=np.int32) for n in range(self.max_population + 1)]
+        self.physics_steps = 0
+        """Physics steps simulated so far (all candidates, all calls)."""
+
+    def evaluate(self, state: Array, actions: Array) -> RolloutResult:
+        """Simulate ``actions`` from ``state`` and score them with the problem's reward.
+
+        Args:
+            state: (nstate,) mjSTATE_INTEGRATION vector every candidate starts from.
+            actions: (n, h, d) action sequences (already inside the action box).
+
+        Returns:
+            The returns, rewards and recorded states.
+
+        Raises:
+            PlanningError: on a population larger than ``max_population``, a state of the wrong
+                size, or a simulation that fails (e.g. diverges).
+        """
+        n, h, _ = actions.shape
+        if n > self.max_population:
+            raise PlanningError(f"population {n} exceeds the batch size {self.max_population}")
+        if state.shape != (self.problem.state_size,):
+            raise PlanningError(
+                f"state must have shape ({self.problem.state_size},), got {state.shape}"
+            )
+        ids = self._ids[n]
+        self.batch.state[:n] = state
+        nq, nv = self._qpos.shape[1], self._qvel.shape[1]
+        qpos = np.empty((n, h, nq))
+        qvel = np.empty((n, h, nv))
+        a2c = self.problem.action_to_ctrl
+        substeps = self.problem.substeps
+        try:
+            for t in range(h):
+                self._ctrl[:n] = a2c(self._qpos[:n], self._qvel[:n], actions[:, t])
+                self.batch.step(ids, nstep=substeps)
+                qpos[:, t] = self._qpos[:n]
+                qvel[:, t] = self._qvel[:n]
+        except mujoco.batch.SimulationError as exc:
+            raise PlanningError(f"a candidate rollout failed: {exc}") from exc
+        self.physics_steps += n * h * substeps
+        rewards = np.asarray(self.problem.reward(qpos, qvel, actions), dtype=np.float64)
+        if rewards.shape != (n, h):
+            raise PlanningError(f"reward must return shape ({n}, {h}), got {rewards.shape}")
+        return RolloutResult(returns=rewards.sum(axis=1), rewards=rewards, qpos=qpos, qvel=qvel)

@@ -1,0 +1,237 @@
+"""Planner unit tests on small arrays and a toy MuJoCo model of a user's own."""
+
+from __future__ import annotations
+
+import numpy as np
+import pytest
+from toy_problem import TARGET, ToySystem, make_model, make_problem
+
+from franka_icem.errors import ConfigError, PlanningError
+from franka_icem.planners import (
+    ICEM,
+    ICEMTL,
+    PlannerConfig,
+    TransferConfig,
+    TransferRecorder,
+    load_transfer_library,
+    make_planner,
+    run_mpc,
+    save_transfer_library,
+)
+from franka_icem.planners.base import ORIGIN_REUSED, ORIGIN_SAMPLED, ORIGIN_TRANSFERRED
+
+
+@pytest.fixture(scope="module")
+def model():
+    return make_model()
+
+
+# --- configuration ------------------------------------------------------------------------------
+@pytest.mark.parametrize(
+    ("changes", "match"),
+    [
+        ({"samples": 5, "elites": 10}, "must not exceed samples"),
+        ({"horizon": 0}, "horizon"),
+        ({"horizon": -3}, "horizon"),
+        ({"iterations": 0}, "iterations"),
+        ({"momentum": 1.0}, "momentum"),
+        ({"population_decay": 0.5}, "population_decay"),
+        ({"fraction_elites_reused": 1.5}, "fraction_elites_reused"),
+        ({"init_std": 0.0}, "init_std"),
+    ],
+)
+def test_bad_config_is_rejected(changes: dict, match: str) -> None:
+    with pytest.raises(ConfigError, match=match):
+        PlannerConfig(**changes)
+
+
+def test_bad_transfer_config_is_rejected() -> None:
+    with pytest.raises(ConfigError, match="alignment"):
+        TransferConfig(alignment="sideways")  # type: ignore[arg-type]
+    with pytest.raises(ConfigError, match="elite_split"):
+        TransferConfig(elite_split=(6, -1, 4))
+
+
+def test_population_decay() -> None:
+    cfg = PlannerConfig(samples=100, elites=10, iterations=4, population_decay=2.0)
+    assert [cfg.population(i) for i in range(4)] == [100, 50, 25, 20]
+
+
+def test_unknown_planner_name_lists_choices(model) -> None:
+    with pytest.raises(ConfigError, match="rs, cem, icem, icem-tl"):
+        make_planner("ppo", make_problem(model))
+    with pytest.raises(ConfigError, match="transfer library"):
+        make_planner("icem-tl", make_problem(model))
+
+
+# --- elite shifting and keeping -----------------------------------------------------------------
+def test_elites_are_shifted_one_step_with_a_fresh_last_action(model) -> None:
+    cfg = PlannerConfig(samples=12, elites=4, iterations=2, horizon=6, fraction_elites_reused=0.5)
+    planner = ICEM(make_problem(model), cfg, seed=0)
+    state = ToySystem(model).get_state()
+    planner.plan(state)
+    elites = planner.last.elites
+    shifted = planner._elites
+    assert shifted.shape == elites.shape
+    np.testing.assert_array_equal(shifted[:, :-1], elites[:, 1:])
+    assert np.all(shifted[:, -1] >= -1) and np.all(shifted[:, -1] <= 1)
+    # iteration 0 of the next step evaluates int(K * fraction) = 2 shifted elites besides samples
+    seen: list[np.ndarray] = []
+    original = planner.rollout.evaluate
+
+    def spy(state, actions):
+        seen.append(actions.copy())
+        return original(state, actions)
+
+    planner.rollout.evaluate = spy  # type: ignore[method-assign]
+    planner.plan(state)
+    first = seen[0]
+    assert first.shape[0] == cfg.samples + 2
+    np.testing.assert_array_equal(first[cfg.samples :], shifted[:2])
+
+
+def test_kept_elites_are_not_resimulated(model) -> None:
+    cfg = PlannerConfig(samples=10, elites=3, iterations=3, horizon=5, shift_elites=False,
+                        use_mean_actions=False, population_decay=1.0)
+    planner = ICEM(make_problem(model), cfg, seed=1)
+    counts: list[int] = []
+    original = planner.rollout.evaluate
+
+    def spy(state, actions):
+        counts.append(actions.shape[0])
+        return original(state, actions)
+
+    planner.rollout.evaluate = spy  # type: ignore[method-assign]
+    planner.plan(ToySystem(model).get_state())
+    assert counts == [10, 10, 10]  # only fresh samples are simulated
+    assert planner.last.rollouts == 30
+    assert planner.last.physics_steps == 30 * cfg.horizon * 20
+
+
+def test_best_sequence_is_executed_and_elites_sorted(model) -> None:
+    planner = ICEM(make_problem(model), PlannerConfig(samples=16, elites=4, horizon=8), seed=3)
+    action = planner.plan(ToySystem(model).get_state())
+    info = planner.last
+    np.testing.assert_array_equal(action, info.best_actions[0])
+    assert np.all(np.diff(info.elite_returns) <= 0)
+    assert info.best_return >= info.elite_returns[0] - 1e-12
+
+
+def test_mean_shift_and_std_reset(model) -> None:
+    cfg = PlannerConfig(samples=16, elites=4, horizon=8)
+    planner = ICEM(make_problem(model), cfg, seed=3)
+    planner.plan(ToySystem(model).get_state())
+    mean_after = planner.last.mean
+    np.testing.assert_allclose(planner.mean[:-1], mean_after[1:])
+    np.testing.assert_allclose(planner.mean[-1], mean_after[-1])
+    np.testing.assert_allclose(planner.std, cfg.init_std * np.ones_like(planner.std))
+
+
+def test_actions_stay_in_the_box(model) -> None:
+    planner = ICEM(make_problem(model), PlannerConfig(samples=20, elites=5, init_std=3.0), seed=0)
+    for _ in range(3):
+        a = planner.plan(ToySystem(model).get_state())
+        assert np.all(np.abs(a) <= 1.0)
+        assert np.all(np.abs(planner.last.elites) <= 1.0)
+
+
+def test_wrong_state_size_is_rejected(model) -> None:
+    planner = ICEM(make_problem(model), PlannerConfig(samples=8, elites=2, horizon=4))
+    with pytest.raises(PlanningError, match="state must have shape"):
+        planner.plan(np.zeros(3))
+
+
+def test_reward_of_wrong_shape_is_rejected(model) -> None:
+    problem = make_problem(model)
+    bad = type(problem)(model=model, action_to_ctrl=problem.action_to_ctrl,
+                        reward=lambda q, v, a: np.zeros(q.shape[0]),
+                        action_low=problem.action_low, action_high=problem.action_high)
+    planner = ICEM(bad, PlannerConfig(samples=8, elites=2, horizon=4))
+    with pytest.raises(PlanningError, match="reward must return shape"):
+        planner.plan(ToySystem(model).get_state())
+
+
+# --- real planning on a user's own model ----------------------------------------------------------
+@pytest.mark.parametrize("name", ["cem", "icem"])
+def test_planner_reaches_the_target(model, name: str) -> None:
+    system = ToySystem(model)
+    planner = make_planner(name, make_problem(model), PlannerConfig(horizon=15), seed=0)
+    result = run_mpc(system, planner, max_steps=60)
+    assert result.success, np.linalg.norm(system.position() - TARGET)
+    assert result.steps < 60
+
+
+def test_icem_beats_random_shooting_at_equal_budget(model) -> None:
+    errors = {}
+    for name in ("rs", "icem"):
+        errs = []
+        for seed in range(3):
+            system = ToySystem(model)
+            # equal budget: RS gets all of iCEM's rollouts in its single iteration
+            cfg = PlannerConfig(horizon=10, samples=40 if name == "icem" else 120, elites=10)
+            planner = make_planner(name, make_problem(model), cfg, seed=seed)
+            run_mpc(system, planner, max_steps=25, stop_on_success=False)
+            errs.append(np.linalg.norm(system.position() - TARGET))
+        errors[name] = float(np.mean(errs))
+    assert errors["icem"] < errors["rs"]
+
+
+def test_same_seed_same_plan(model) -> None:
+    runs = []
+    for _ in range(2):
+        planner = make_planner("icem", make_problem(model), PlannerConfig(horizon=10), seed=42)
+        runs.append(run_mpc(ToySystem(model), planner, max_steps=8, stop_on_success=False).actions)
+    np.testing.assert_array_equal(runs[0], runs[1])
+
+
+# --- iCEM+TL ------------------------------------------------------------------------------------
+def _library(model, tmp_path):
+    recorder = TransferRecorder()
+    planner = make_planner("icem", make_problem(model), PlannerConfig(horizon=10, elites=10), seed=0)
+    result = run_mpc(ToySystem(model), planner, max_steps=12, recorder=recorder)
+    lib = recorder.library("toy", {"scale": 0.05}, result.success, {"seed": 0})
+    path = save_transfer_library(lib, tmp_path / "toy.npz")
+    return load_transfer_library(path)
+
+
+def test_transfer_library_round_trip(model, tmp_path) -> None:
+    lib = _library(model, tmp_path)
+    assert lib.elites.shape[1:] == (10, 10, 3)
+    assert lib.num_steps == lib.mean.shape[0] == lib.std.shape[0]
+    assert np.all(np.diff(lib.elite_returns, axis=1) <= 1e-6)
+
+
+def test_icem_tl_initialises_from_upstream_and_injects_elites(model, tmp_path) -> None:
+    lib = _library(model, tmp_path)
+    cfg = PlannerConfig(samples=20, elites=20, horizon=10,
+                        transfer=TransferConfig(num_transferred=10, elite_split=(6, 10, 4)))
+    planner = ICEMTL(make_problem(model), lib, cfg, seed=0)
+    np.testing.assert_allclose(planner.mean, np.clip(lib.mean[0], -1, 1))
+    assert np.all(planner.std >= 0.05 - 1e-12)
+    injected = planner.injected_sequences()
+    np.testing.assert_allclose(injected, lib.elites[0, :10])
+    planner.plan(ToySystem(model).get_state())
+    # iteration 0: 20 samples + 10 transferred; later iterations max(2K, N / gamma^i) = 40 each
+    assert [cfg.population(i) for i in range(3)] == [20, 40, 40]
+    assert planner.last.rollouts == 20 + 10 + 40 + 40
+
+
+def test_quota_selection() -> None:
+    returns = np.array([10.0, 9, 8, 7, 6, 5, 4, 3, 2, 1])
+    origins = np.array([ORIGIN_SAMPLED] * 5 + [ORIGIN_TRANSFERRED] * 3 + [ORIGIN_REUSED] * 2)
+    planner = object.__new__(ICEMTL)
+    planner.config = PlannerConfig(samples=10, elites=5, transfer=TransferConfig(elite_split=(1, 2, 2)))
+    sel = planner.select_elites(returns, origins)
+    # best reused (index 8), best 2 transferred (5, 6), best 2 sampled (0, 1); sorted by return
+    assert sel.tolist() == [0, 1, 5, 6, 8]
+
+
+def test_transfer_alignment(model, tmp_path) -> None:
+    lib = _library(model, tmp_path)
+    last = lib.num_steps - 1
+    assert lib.step_index(last + 5, "clamp") == last
+    assert lib.step_index(last + 5, "stop") is None
+    assert lib.step_index(0, "phase", downstream_length=100) == 0
+    assert lib.step_index(50, "phase", downstream_length=100) == round(50 * lib.num_steps / 100)
+    with pytest.raises(ConfigError, match="episode length"):
+        lib.step_index(3, "phase")
