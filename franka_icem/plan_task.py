@@ -1,0 +1,314 @@
+"""Plan a task in its digital twin: TwinEnv + Task + planner -> CartesianPlan.
+
+This is the library function behind ``franka-icem plan``. The twin's own ``MjData`` is the
+"real" system; the planner simulates candidate futures on the same model from its exact state.
+"""
+
+from __future__ import annotations
+
+import hashlib
+import json
+import logging
+import time
+from collections.abc import Callable
+from dataclasses import asdict, dataclass, field
+from pathlib import Path
+from typing import Any
+
+import numpy as np
+from numpy.typing import NDArray
+
+from franka_icem.cartesian_plan import CartesianPlan
+from franka_icem.errors import ConfigError
+from franka_icem.planners import (
+    PLANNER_NAMES,
+    MPCProgress,
+    PlannerConfig,
+    RolloutProblem,
+    TransferLibrary,
+    TransferRecorder,
+    load_transfer_library,
+    make_planner,
+    resolve_transfer_library,
+    run_mpc,
+)
+from franka_icem.planners.transfer import workspace_hash
+from franka_icem.tasks import TASK_NAMES, Episode, Task, get_task
+from franka_icem.twin.config import TwinConfig, default_twin, load_twin
+from franka_icem.twin.env import TwinEnv
+from franka_icem.versions import software_versions
+
+__all__ = [
+    "TASK_DEFAULTS",
+    "PlanResult",
+    "TaskDefaults",
+    "TaskPlanConfig",
+    "make_twin_problem",
+    "plan_task",
+    "twin_workspace",
+]
+
+log = logging.getLogger(__name__)
+
+Array = NDArray[np.float64]
+
+
+@dataclass(frozen=True)
+class TaskDefaults:
+    """The defaults ``franka-icem plan --task T`` uses when an option is not given.
+
+    Attributes:
+        planner: planner name.
+        reward: reward kind.
+        transfer_from: upstream library (task name) for ``icem-tl``, else None.
+        config: planner settings.
+    """
+
+    planner: str
+    reward: str
+    transfer_from: str | None
+    config: PlannerConfig
+
+
+TASK_DEFAULTS: dict[str, TaskDefaults] = {
+    "reach": TaskDefaults("icem", "dense", None, PlannerConfig(horizon=15)),
+    "push": TaskDefaults("icem", "dense", None, PlannerConfig()),
+    "slide": TaskDefaults("icem-tl", "dense", "push", PlannerConfig(elites=10)),
+    "pick_and_place": TaskDefaults("icem", "dense", None, PlannerConfig()),
+    "stack": TaskDefaults("icem-tl", "redesigned", "pick_and_place", PlannerConfig(elites=20)),
+    "stack3": TaskDefaults("icem-tl", "redesigned", "pick_and_place", PlannerConfig(elites=20)),
+    "shelf1": TaskDefaults("icem", "redesigned", None, PlannerConfig(elites=20)),
+    "shelf2": TaskDefaults("icem-tl", "redesigned", "shelf1", PlannerConfig(elites=20)),
+}
+"""Per-task defaults (the paper: iCEM+TL with the redesigned reward for Stack and Shelf)."""
+
+
+@dataclass(frozen=True)
+class TaskPlanConfig:
+    """Everything one planning run needs.
+
+    Attributes:
+        task: task name.
+        planner: ``rs``, ``cem``, ``icem`` or ``icem-tl`` (None: the task's default).
+        reward: reward kind (None: the task's default).
+        transfer_from: upstream library, a task name or a ``.npz`` path (icem-tl only; None:
+            the task's default).
+        config: planner settings (None: the task's default).
+        seed: episode and planner seed.
+        twin: twin description file (None: ``scenes/<task>.toml``).
+        max_steps: episode limit [control steps] (None: the task's default length).
+        record_transfer: record per-step elites to build a transfer library.
+    """
+
+    task: str
+    planner: str | None = None
+    reward: str | None = None
+    transfer_from: str | None = None
+    config: PlannerConfig | None = None
+    seed: int = 0
+    twin: Path | None = None
+    max_steps: int | None = None
+    record_transfer: bool = False
+
+    def resolved(self) -> TaskPlanConfig:
+        """A copy with every None replaced by the task's default (validated)."""
+        if self.task not in TASK_NAMES:
+            raise ConfigError(f"unknown task {self.task!r}; valid: {', '.join(TASK_NAMES)}")
+        d = TASK_DEFAULTS[self.task]
+        planner = self.planner or d.planner
+        if planner not in PLANNER_NAMES:
+            raise ConfigError(f"unknown planner {planner!r}; valid: {', '.join(PLANNER_NAMES)}")
+        transfer = self.transfer_from if self.transfer_from is not None else d.transfer_from
+        if planner != "icem-tl":
+            transfer = None
+        elif transfer is None:
+            raise ConfigError(
+                f"planner 'icem-tl' needs --transfer-from for task {self.task!r} "
+                "(an upstream task name or a library path)"
+            )
+        if self.max_steps is not None and self.max_steps < 1:
+            raise ConfigError(f"max_steps must be >= 1, got {self.max_steps}")
+        return TaskPlanConfig(
+            task=self.task,
+            planner=planner,
+            reward=self.reward or d.reward,
+            transfer_from=transfer,
+            config=self.config or d.config,
+            seed=self.seed,
+            twin=self.twin,
+            max_steps=self.max_steps,
+            record_transfer=self.record_transfer,
+        )
+
+
+@dataclass(frozen=True)
+class PlanResult:
+    """A plan and what produced it.
+
+    Attributes:
+        plan: the executed Cartesian plan.
+        episode: the episode that was solved (or not).
+        library: the recorded transfer library (``record_transfer`` only).
+        physics_steps_per_s: planner throughput.
+    """
+
+    plan: CartesianPlan
+    episode: Episode
+    library: TransferLibrary | None = None
+    physics_steps_per_s: float = 0.0
+    extras: dict[str, Any] = field(default_factory=dict)
+
+
+def twin_workspace(cfg: TwinConfig) -> dict[str, Any]:
+    """What must match for action sequences to transfer between two twins."""
+    return {
+        "action_scale": cfg.physics.action_scale,
+        "control_dt": cfg.physics.control_dt,
+        "bounds_low": list(cfg.gripper.bounds_low),
+        "bounds_high": list(cfg.gripper.bounds_high),
+    }
+
+
+def make_twin_problem(env: TwinEnv, task: Task, episode: Episode, reward: str) -> RolloutProblem:
+    """The planner's view of a twin episode: model, action mapping and batched reward."""
+    task._check_kind(reward)
+
+    def action_to_ctrl(qpos: Array, qvel: Array, action: Array) -> Array:
+        return env.action_to_ctrl(qpos, action)
+
+    def reward_fn(qpos: Array, qvel: Array, actions: Array) -> Array:
+        return task.reward(env.decode(qpos, qvel), episode, reward)
+
+    return RolloutProblem(
+        model=env.model,
+        action_to_ctrl=action_to_ctrl,
+        reward=reward_fn,
+        action_low=env.action_low,
+        action_high=env.action_high,
+        substeps=env.substeps,
+        name=f"{task.name}/{reward}",
+    )
+
+
+class _TwinSystem:
+    """The twin's own MjData as the MPC system; records the executed TCP path."""
+
+    def __init__(self, env: TwinEnv, task: Task, episode: Episode) -> None:
+        self.env, self.task, self.episode = env, task, episode
+        self.tcp: list[Array] = [env.tcp.copy()]
+        self.width: list[float] = [env.finger_width]
+
+    def get_state(self) -> Array:
+        return self.env.get_state()
+
+    def step(self, action: Array) -> None:
+        self.env.step(action)
+        self.tcp.append(self.env.tcp.copy())
+        self.width.append(self.env.finger_width)
+
+    def is_success(self) -> bool:
+        return bool(self.task.success(self.env.state(), self.episode))
+
+
+def _jsonable(value: Any) -> Any:
+    """``value`` as plain JSON types (tuples to lists, paths and others to strings)."""
+    return json.loads(json.dumps(value, default=str))
+
+
+def _file_hash(path: Path | None) -> str | None:
+    if path is None:
+        return None
+    return hashlib.sha256(Path(path).read_bytes()).hexdigest()
+
+
+def plan_task(
+    request: TaskPlanConfig, progress: Callable[[MPCProgress], None] | None = None
+) -> PlanResult:
+    """Run MPC in the twin until success or the episode limit.
+
+    Args:
+        request: what to plan (None fields take the task's defaults).
+        progress: called after every control step.
+
+    Returns:
+        The plan (saved by the caller), the episode and, if asked, the transfer library.
+
+    Raises:
+        ConfigError: unknown task/planner/reward, a missing transfer library or one recorded in
+            another workspace.
+    """
+    req = request.resolved()
+    assert req.config is not None and req.planner is not None and req.reward is not None
+    cfg = load_twin(req.twin) if req.twin is not None else default_twin(req.task)
+    task = get_task(req.task)
+    env = TwinEnv(cfg, task)
+    episode = env.reset(req.seed)
+    problem = make_twin_problem(env, task, episode, req.reward)
+    max_steps = req.max_steps or task.default_episode_length
+    workspace = twin_workspace(cfg)
+
+    library: TransferLibrary | None = None
+    library_path: Path | None = None
+    if req.planner == "icem-tl":
+        assert req.transfer_from is not None
+        library_path = resolve_transfer_library(req.transfer_from)
+        library = load_transfer_library(library_path)
+        if library.workspace_id != workspace_hash(workspace):
+            raise ConfigError(
+                f"transfer library {str(library_path)!r} was recorded in another workspace "
+                f"({library.workspace}) than this twin ({workspace}); rebuild it for this twin"
+            )
+
+    planner = make_planner(
+        req.planner, problem, req.config, seed=req.seed, library=library, episode_length=max_steps
+    )
+    system = _TwinSystem(env, task, episode)
+    recorder = TransferRecorder() if req.record_transfer else None
+    log.info("planning %s with %s (%s reward), seed %d", req.task, req.planner, req.reward, req.seed)
+    t0 = time.perf_counter()
+    result = run_mpc(system, planner, max_steps, progress=progress, recorder=recorder)
+    wall = time.perf_counter() - t0
+
+    twin_file = req.twin
+    metadata: dict[str, Any] = {
+        "seed": req.seed,
+        "planner": req.planner,
+        "planner_config": req.config.to_dict(),
+        "reward": req.reward,
+        "transfer_from": str(library_path) if library_path else None,
+        "twin_file": str(twin_file) if twin_file else f"scenes/{req.task}.toml (default)",
+        "twin_sha256": _file_hash(twin_file),
+        "twin": _jsonable(asdict(cfg)),
+        "workspace": workspace,
+        "episode": episode.to_dict(),
+        "steps": result.steps,
+        "max_steps": max_steps,
+        "wall_time_s": wall,
+        "planning_time_s": result.planning_time,
+        "physics_steps": result.physics_steps,
+        "rollouts": result.rollouts,
+        "software": software_versions(),
+    }
+    plan = CartesianPlan(
+        tcp=np.asarray(system.tcp),
+        gripper=result.actions[:, 3],
+        gripper_width=np.asarray(system.width),
+        actions=result.actions,
+        dt=env.control_dt,
+        task=req.task,
+        success=result.success,
+        metadata=metadata,
+    )
+    lib = None
+    if recorder is not None and len(recorder):
+        lib = recorder.library(
+            req.task, workspace, result.success,
+            {"seed": req.seed, "planner": req.planner, "reward": req.reward,
+             "planner_config": req.config.to_dict(), "software": software_versions()},
+        )
+    return PlanResult(
+        plan=plan,
+        episode=episode,
+        library=lib,
+        physics_steps_per_s=result.physics_steps / max(result.planning_time, 1e-9),
+    )

@@ -1,0 +1,96 @@
+"""Planner settings from a TOML file (``--planner-config FILE``).
+
+The file may hold a ``[planner]`` table with :class:`PlannerConfig` fields and a
+``[planner.transfer]`` table with :class:`TransferConfig` fields, e.g.::
+
+    [planner]
+    samples = 100
+    elites = 20
+    horizon = 25
+    noise_beta = 2.5
+
+    [planner.transfer]
+    num_transferred = 10
+    elite_split = [6, 10, 4]
+    alignment = "clamp"
+
+Unknown keys and wrong types are errors naming the key, the value and what is valid.
+"""
+
+from __future__ import annotations
+
+import dataclasses
+import tomllib
+import typing
+from pathlib import Path
+from typing import Any
+
+from franka_icem.errors import ConfigError
+from franka_icem.planners.config import PlannerConfig, TransferConfig
+
+__all__ = ["load_planner_config", "planner_config_from_dict"]
+
+
+def _coerce(cls: type, table: dict[str, Any], where: str) -> dict[str, Any]:
+    hints = typing.get_type_hints(cls)
+    names = {f.name for f in dataclasses.fields(cls)}
+    out: dict[str, Any] = {}
+    for key, value in table.items():
+        if key not in names:
+            raise ConfigError(
+                f"unknown key {where}.{key}; valid keys: {', '.join(sorted(names))}"
+            )
+        hint = hints[key]
+        if hint is bool and not isinstance(value, bool):
+            raise ConfigError(f"{where}.{key} must be true or false, got {value!r}")
+        if hint is int and (not isinstance(value, int) or isinstance(value, bool)):
+            raise ConfigError(f"{where}.{key} must be an integer, got {value!r}")
+        if hint is float:
+            if not isinstance(value, int | float) or isinstance(value, bool):
+                raise ConfigError(f"{where}.{key} must be a number, got {value!r}")
+            value = float(value)
+        if key == "elite_split" and value is not None:
+            if not isinstance(value, list) or len(value) != 3:
+                raise ConfigError(
+                    f"{where}.{key} must be a list of three integers [shifted, transferred, "
+                    f"sampled], got {value!r}"
+                )
+            value = tuple(value)
+        out[key] = value
+    return out
+
+
+def planner_config_from_dict(data: dict[str, Any], base: PlannerConfig | None = None) -> PlannerConfig:
+    """Apply a ``[planner]`` table (with optional ``transfer`` sub-table) on top of ``base``."""
+    base = base or PlannerConfig()
+    table = dict(data)
+    transfer_table = table.pop("transfer", None)
+    changes = _coerce(PlannerConfig, table, "planner")
+    changes.pop("transfer", None)
+    if transfer_table is not None:
+        if not isinstance(transfer_table, dict):
+            raise ConfigError("planner.transfer must be a table")
+        tchanges = _coerce(TransferConfig, transfer_table, "planner.transfer")
+        changes["transfer"] = dataclasses.replace(base.transfer, **tchanges)
+    return dataclasses.replace(base, **changes)
+
+
+def load_planner_config(path: str | Path, base: PlannerConfig | None = None) -> PlannerConfig:
+    """Read planner settings from a TOML file.
+
+    Raises:
+        ConfigError: if the file is missing, not TOML, or holds an invalid setting.
+    """
+    path = Path(path)
+    if not path.is_file():
+        raise ConfigError(f"planner config file {str(path)!r} does not exist")
+    try:
+        data = tomllib.loads(path.read_text())
+    except tomllib.TOMLDecodeError as exc:
+        raise ConfigError(f"planner config file {str(path)!r} is not valid TOML: {exc}") from exc
+    unknown = set(data) - {"planner"}
+    if unknown:
+        raise ConfigError(
+            f"unknown table(s) {', '.join(sorted(unknown))} in {str(path)!r}; valid: [planner]"
+        )
+    return planner_config_from_dict(data.get("planner", {}), base)
