@@ -23,7 +23,7 @@ def project_root() -> Path:
     if env:
         return Path(env)
     checkout = _PACKAGE_DIR.parent
-    if (checkout / "robots").is_dir():
+    if (checkout / "robots").is_dir() or (checkout / "scenes").is_dir():
         return checkout
     return _PACKAGE_DIR / "_data"
 

@@ -1,0 +1,258 @@
+"""Scripted (oracle) policies that solve each task in the twin from the true state.
+
+They exist to prove that the geometry, the physics and the success tests of every task fit
+together (tests/test_scripted_policies.py), and as a reference for what a planner should achieve.
+Each policy is a small state machine over the :class:`~franka_icem.tasks.base.StateBatch` of the
+current state (leading shape ``()``) and returns a Fetch action in [-1, 1]^4.
+
+- reach: move the TCP to the goal.
+- push: get behind the block on the line to the goal (lift over it if needed), then push it
+  along the line, correcting sideways.
+- slide: push the puck towards the goal and let go once its speed carries it to the goal on the
+  table's friction (``v^2 = 2 mu g d``).
+- pick_and_place, stack, stack3, shelf1, shelf2: for each object in turn: over it, down, close,
+  lift to a travel height above every obstacle, over the goal, down, open, up.
+"""
+
+from __future__ import annotations
+
+from dataclasses import dataclass
+from typing import TYPE_CHECKING
+
+import numpy as np
+from numpy.typing import NDArray
+
+from franka_icem.errors import ConfigError
+from franka_icem.tasks.base import Episode, StateBatch
+
+if TYPE_CHECKING:
+    from franka_icem.twin.config import TwinConfig
+
+__all__ = ["PickPlacePolicy", "PushPolicy", "ReachPolicy", "ScriptedPolicy", "SlidePolicy",
+           "scripted_policy"]
+
+Array = NDArray[np.float64]
+
+GRAVITY = 9.81
+OPEN = 1.0
+CLOSE = -1.0
+
+
+class ScriptedPolicy:
+    """Base: turns a TCP target into a Fetch action.
+
+    Args:
+        cfg: the twin description (workspace, action scale, geometry).
+        episode: the episode to solve.
+    """
+
+    def __init__(self, cfg: TwinConfig, episode: Episode) -> None:
+        self.cfg = cfg
+        self.episode = episode
+        self.scale = cfg.physics.action_scale
+        self.low = np.array(cfg.gripper.bounds_low)
+        self.high = np.array(cfg.gripper.bounds_high)
+
+    def move(self, tcp: Array, target: Array, grip: float, max_step: float = 1.0) -> Array:
+        """Action that moves the TCP towards ``target`` (clipped to the workspace)."""
+        target = np.clip(target, self.low, self.high)
+        a = np.clip((target - tcp) / self.scale, -max_step, max_step)
+        return np.array([a[0], a[1], a[2], grip])
+
+    def __call__(self, state: StateBatch) -> Array:
+        """The action for the current state."""
+        raise NotImplementedError
+
+
+class ReachPolicy(ScriptedPolicy):
+    """Move the TCP straight to the goal."""
+
+    def __call__(self, state: StateBatch) -> Array:
+        return self.move(state.tcp, self.episode.goals[0], CLOSE)
+
+
+class PushPolicy(ScriptedPolicy):
+    """Push object 0 along the table to its goal with closed fingers."""
+
+    push_height = 0.02
+    """TCP height [m] above the object's bottom while pushing."""
+    clearance = 0.05
+    """Extra height [m] above the object when moving over it to get behind it."""
+
+    def __init__(self, cfg: TwinConfig, episode: Episode) -> None:
+        super().__init__(cfg, episode)
+        size = episode.object_size[0]
+        self.radius = 0.5 * float(np.max(size[:2]))
+        self.offset = self.radius + 0.018  # TCP behind the object centre (finger half-depth 0.01)
+        self.bottom = cfg.table.top_z
+
+    def direction(self, obj_xy: Array, goal_xy: Array) -> tuple[Array, float]:
+        delta = goal_xy - obj_xy
+        dist = float(np.linalg.norm(delta))
+        return (delta / dist if dist > 1e-9 else np.array([1.0, 0.0])), dist
+
+    def __call__(self, state: StateBatch) -> Array:
+        obj = state.objects_pos[0]
+        goal = self.episode.goals[0]
+        tcp = state.tcp
+        u, dist = self.direction(obj[:2], goal[:2])
+        behind = obj[:2] - u * self.offset
+        z_push = self.bottom + self.push_height
+        rel = tcp[:2] - obj[:2]
+        along = float(rel @ u)
+        lateral = float(rel @ np.array([-u[1], u[0]]))
+        if along < -0.5 * self.offset and abs(lateral) < 0.012:
+            if tcp[2] > z_push + 0.01:  # behind it but high: go down
+                return self.move(tcp, np.array([behind[0], behind[1], z_push]), CLOSE)
+            step = min(dist, 0.5 * self.scale)
+            target_xy = tcp[:2] + u * step - np.array([-u[1], u[0]]) * lateral * 0.5
+            return self.move(tcp, np.array([target_xy[0], target_xy[1], z_push]), CLOSE)
+        # get behind: over the object's height first, then above the point behind it
+        z_over = self.bottom + self.episode.object_size[0, 2] + self.clearance
+        if np.linalg.norm(tcp[:2] - behind) > 0.01:
+            if tcp[2] < z_over - 0.01 and np.linalg.norm(rel) < self.offset + 0.03:
+                return self.move(tcp, np.array([tcp[0], tcp[1], z_over]), CLOSE)
+            return self.move(tcp, np.array([behind[0], behind[1], max(tcp[2], z_push)]), CLOSE)
+        return self.move(tcp, np.array([behind[0], behind[1], z_push]), CLOSE)
+
+
+class SlidePolicy(PushPolicy):
+    """Push the puck towards the goal and release it at the speed that stops it there."""
+
+    def __init__(self, cfg: TwinConfig, episode: Episode) -> None:
+        super().__init__(cfg, episode)
+        mu = max(cfg.table.friction, cfg.objects[0].friction)
+        self.decel = mu * GRAVITY
+        self.released = False
+        self.speed = 0.0
+
+    def __call__(self, state: StateBatch) -> Array:
+        obj = state.objects_pos[0]
+        goal = self.episode.goals[0]
+        tcp = state.tcp
+        if self.released:  # back off and wait
+            return self.move(tcp, np.array([tcp[0] - 0.05, tcp[1], tcp[2] + 0.02]), CLOSE, max_step=0.3)
+        u, dist = self.direction(obj[:2], goal[:2])
+        obj_speed = float(np.linalg.norm(state.objects_linvel[0, :2]))
+        rel = tcp[:2] - obj[:2]
+        along = float(rel @ u)
+        lateral = float(rel @ np.array([-u[1], u[0]]))
+        in_position = along < -0.5 * self.offset and abs(lateral) < 0.01 and tcp[2] < self.bottom + 0.04
+        if not in_position and self.speed == 0.0:
+            return super().__call__(state)
+        # the speed that carries the puck the remaining distance, a little short of it
+        need = float(np.sqrt(2.0 * self.decel * max(dist - 0.005, 0.0)))
+        if obj_speed >= need or tcp[0] >= self.high[0] - 0.005:
+            self.released = True
+            return self.move(tcp, tcp - np.array([0.05, 0.0, 0.0]), CLOSE)
+        self.speed = min(self.speed + 0.15, need + 0.05)
+        step = self.speed * self.cfg.physics.control_dt
+        target_xy = tcp[:2] + u * step - np.array([-u[1], u[0]]) * lateral * 0.5
+        return self.move(tcp, np.array([target_xy[0], target_xy[1], tcp[2]]), CLOSE)
+
+
+@dataclass
+class _Phase:
+    name: str
+    steps: int = 0
+
+
+class PickPlacePolicy(ScriptedPolicy):
+    """Pick every object in turn (object 0 first) and put it at its goal."""
+
+    hold_steps = 6
+    """Control steps the fingers are given to close or open."""
+    tolerance = 0.006
+    """TCP position error [m] at which a motion phase ends."""
+
+    def __init__(self, cfg: TwinConfig, episode: Episode, release_at_goal: bool = True) -> None:
+        super().__init__(cfg, episode)
+        self.release_at_goal = release_at_goal
+        self.index = 0
+        self.phase = _Phase("over_object")
+        obstacles = [cfg.table.top_z]
+        if cfg.shelf is not None:
+            obstacles += [layer.top_z for layer in cfg.shelf.layers]
+        obstacles += list(episode.goals[:, 2] + 0.5 * episode.object_size[:, 2])
+        tallest = float(np.max(episode.object_size[:, 2])) if episode.n_objects else 0.0
+        self.travel_z = min(max(obstacles) + tallest + 0.04, float(self.high[2]))
+
+    def _next(self, name: str) -> None:
+        self.phase = _Phase(name)
+
+    def __call__(self, state: StateBatch) -> Array:
+        tcp = state.tcp
+        if self.index >= self.episode.n_objects:
+            return self.move(tcp, np.array([tcp[0], tcp[1], self.travel_z]), OPEN)
+        obj = state.objects_pos[self.index]
+        goal = self.episode.goals[self.index]
+        half_h = 0.5 * self.episode.object_size[self.index, 2]
+        grasp_z = obj[2] + min(0.0, 0.5 * half_h - 0.01)  # a little below the centre
+        p = self.phase
+        p.steps += 1
+        if p.name == "over_object":  # keep the height (never lower than just over the object)
+            z = max(float(tcp[2]), obj[2] + half_h + 0.03)
+            if np.linalg.norm(tcp[:2] - obj[:2]) < self.tolerance:
+                self._next("down")
+            return self.move(tcp, np.array([obj[0], obj[1], z]), OPEN)
+        if p.name == "down":
+            target = np.array([obj[0], obj[1], grasp_z])
+            if np.linalg.norm(tcp - target) < self.tolerance:
+                self._next("close")
+            return self.move(tcp, target, OPEN)
+        if p.name == "close":
+            if p.steps >= self.hold_steps:
+                self._next("lift")
+            return self.move(tcp, np.array([obj[0], obj[1], grasp_z]), CLOSE)
+        if p.name == "lift":
+            target = np.array([tcp[0], tcp[1], self.travel_z])
+            if abs(tcp[2] - self.travel_z) < self.tolerance:
+                self._next("over_goal")
+            return self.move(tcp, target, CLOSE)
+        # the TCP holds the object at its grasp offset
+        offset = obj[2] - tcp[2]
+        place = np.array([goal[0], goal[1], goal[2] - offset + 0.002])
+        if p.name == "over_goal":
+            target = np.array([goal[0], goal[1], self.travel_z])
+            if np.linalg.norm(tcp[:2] - goal[:2]) < 0.5 * self.tolerance:
+                self._next("place")
+            return self.move(tcp, target, CLOSE)
+        if p.name == "place":
+            if np.linalg.norm(tcp - place) < 0.5 * self.tolerance and p.steps > 3:
+                if not self.release_at_goal:
+                    return self.move(tcp, place, CLOSE)
+                self._next("open")
+            return self.move(tcp, place, CLOSE, max_step=0.5)
+        if p.name == "open":
+            if p.steps >= self.hold_steps:
+                self._next("retreat")
+            return self.move(tcp, tcp, OPEN)
+        if p.name == "retreat":
+            target = np.array([tcp[0], tcp[1], self.travel_z])
+            if abs(tcp[2] - self.travel_z) < self.tolerance:
+                self.index += 1
+                self._next("over_object")
+            return self.move(tcp, target, OPEN)
+        raise ConfigError(f"unknown phase {p.name!r}")  # pragma: no cover
+
+
+def scripted_policy(task_name: str, cfg: TwinConfig, episode: Episode) -> ScriptedPolicy:
+    """The scripted policy of a task.
+
+    Raises:
+        ConfigError: for an unknown task name.
+    """
+    if task_name == "reach":
+        return ReachPolicy(cfg, episode)
+    if task_name == "push":
+        return PushPolicy(cfg, episode)
+    if task_name == "slide":
+        return SlidePolicy(cfg, episode)
+    if task_name == "pick_and_place":
+        in_air = bool(episode.goals[0, 2] > cfg.table.top_z + 0.5 * episode.object_size[0, 2] + 1e-3)
+        return PickPlacePolicy(cfg, episode, release_at_goal=not in_air)
+    if task_name in ("stack", "stack3", "shelf1", "shelf2"):
+        return PickPlacePolicy(cfg, episode)
+    from franka_icem.tasks import TASK_NAMES
+
+    raise ConfigError(f"no scripted policy for task {task_name!r}; valid tasks: {', '.join(TASK_NAMES)}")

@@ -1,0 +1,93 @@
+"""Shared base of the one-object Fetch tasks (push, slide, pick-and-place)."""
+
+from __future__ import annotations
+
+from typing import TYPE_CHECKING, ClassVar
+
+import numpy as np
+from numpy.typing import NDArray
+
+from franka_icem.errors import ConfigError
+from franka_icem.tasks.base import Episode, StateBatch, Task
+from franka_icem.tasks.sampling import (
+    object_sizes,
+    rest_height,
+    sample_goal_xy,
+    sample_lift,
+    sample_object_starts,
+)
+
+if TYPE_CHECKING:
+    from franka_icem.twin.config import TwinConfig
+
+__all__ = ["SingleObjectTask"]
+
+Array = NDArray[np.float64]
+
+
+class SingleObjectTask(Task):
+    """Move ``object0`` to a goal; Fetch sampling, rewards and success.
+
+    Rewards:
+        ``dense``: ``-|p_obj - p_goal|`` (Fetch's dense reward).
+        ``sparse``: 0 on success, else -1.
+        ``shaped``: ``dense - gripper_weight * |p_tcp - p_obj|``, which tells a planner where the
+        object is before it moves.
+    """
+
+    n_objects: ClassVar[int] = 1
+    reward_kinds: ClassVar[tuple[str, ...]] = ("dense", "sparse", "shaped")
+    gripper_weight: ClassVar[float] = 0.5
+    goals_in_workspace: ClassVar[bool] = True
+    """Whether goals must lie inside the gripper's xy workspace (not so for slide)."""
+
+    def check_config(self, cfg: TwinConfig, origin: str = "<twin>") -> None:
+        super().check_config(cfg, origin)
+        g = self.goal_config(cfg, origin)
+        corners = np.array([[x, y] for x in (g.low[0], g.high[0]) for y in (g.low[1], g.high[1])])
+        obj = cfg.objects[0]
+        if not np.all(cfg.table.contains_xy(corners, margin=obj.footprint_radius)):
+            raise ConfigError(f"{origin}: the goal region goals.low = {list(g.low)} .. goals.high = "
+                              f"{list(g.high)} leaves the table (objects must stay "
+                              f"{obj.footprint_radius:.3f} m inside its edges)")
+        if self.goals_in_workspace:
+            lo, hi = np.array(cfg.gripper.bounds_low), np.array(cfg.gripper.bounds_high)
+            if np.any(corners < lo[:2] - 1e-9) or np.any(corners > hi[:2] + 1e-9):
+                raise ConfigError(f"{origin}: the goal region goals.low = {list(g.low)} .. goals.high "
+                                  f"= {list(g.high)} leaves the gripper workspace x in "
+                                  f"[{lo[0]:g}, {hi[0]:g}], y in [{lo[1]:g}, {hi[1]:g}] m")
+            top = rest_height(cfg, obj) + g.height[1]
+            if g.air_probability > 0 and top > hi[2] + 1e-9:
+                raise ConfigError(f"{origin}: field 'goals.height' = {list(g.height)} puts goals up "
+                                  f"to z = {top:.3f} m, above the workspace top {hi[2]:g} m")
+
+    def sample_episode(self, rng: np.random.Generator, cfg: TwinConfig,
+                       seed: int | None = None) -> Episode:
+        obj = cfg.objects[0]
+        gc = self.goal_config(cfg)
+        if gc.fixed is not None:
+            goal = np.array(gc.fixed[0], dtype=np.float64)
+            in_air = bool(goal[2] > rest_height(cfg, obj) + 1e-6)
+        else:
+            xy = sample_goal_xy(rng, gc)
+            lift = sample_lift(rng, gc)
+            goal = np.array([xy[0], xy[1], rest_height(cfg, obj) + lift])
+            in_air = lift > 0.0
+        starts = sample_object_starts(rng, cfg, goals_xy=goal[None, :2])
+        return Episode(
+            task=self.name,
+            seed=seed,
+            gripper_start=np.array(cfg.gripper.start),
+            gripper_start_width=cfg.gripper.start_width,
+            object_start=starts,
+            object_size=object_sizes(cfg),
+            goals=goal[None, :],
+            extras={"goal_in_air": [in_air]},
+        )
+
+    def _reward(self, states: StateBatch, episode: Episode, kind: str) -> Array:
+        d = np.linalg.norm(states.objects_pos[..., 0, :] - episode.goals[0], axis=-1)
+        if kind == "dense":
+            return -d
+        reach = np.linalg.norm(states.tcp - states.objects_pos[..., 0, :], axis=-1)
+        return np.asarray(-d - self.gripper_weight * reach)

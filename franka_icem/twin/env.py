@@ -1,0 +1,275 @@
+"""TwinEnv: one 4-DoF twin (MjModel + MjData) with Fetch-style actions and vectorised helpers.
+
+Action (Fetch convention), 4-D in [-1, 1]:
+
+- ``a[:3]``: TCP motion; the slide targets are the *current* TCP position (read from the slide
+  ``qpos``) plus ``action_scale * a[:3]`` (0.05 m at full scale), clipped to the workspace.
+- ``a[3]``: gripper; the width target is ``0.08 * clip(a[3], 0, 1)`` [m]: any ``a[3] <= 0``
+  closes fully (force-limited squeeze, 30 N), ``a[3] = 1`` opens fully, values in between open
+  partly (continuous, so smooth action noise gives smooth finger motion).
+
+One control step is ``substeps`` physics steps (default 20 x 2 ms = 25 Hz).
+
+The helpers :meth:`TwinEnv.action_to_ctrl` and :meth:`TwinEnv.decode` are pure numpy over any
+leading dimensions and use only index arrays into ``qpos`` / ``qvel``, so a planner that steps a
+population with ``mujoco.rollout`` or ``mujoco.batch`` can map actions and score states without
+any ``MjData``.
+"""
+
+from __future__ import annotations
+
+import logging
+
+import mujoco
+import numpy as np
+from numpy.typing import NDArray
+
+from franka_icem.errors import ConfigError
+from franka_icem.tasks import Episode, StateBatch, Task, get_task
+from franka_icem.twin.builder import (
+    GOAL_PREFIX,
+    OBJECT_PREFIX,
+    SLIDE_ACTUATORS,
+    SLIDE_JOINTS,
+    build_twin_spec,
+    compile_spec,
+)
+from franka_icem.twin.config import HAND_MAX_WIDTH, TwinConfig
+
+__all__ = ["STATE_SPEC", "TwinEnv"]
+
+logger = logging.getLogger(__name__)
+
+Array = NDArray[np.float64]
+
+STATE_SPEC = mujoco.mjtState.mjSTATE_INTEGRATION
+"""What :meth:`TwinEnv.get_state` saves: the full integration state (time, qpos, qvel, act,
+warm start, ctrl, applied forces, mocap poses, ...)."""
+
+
+class TwinEnv:
+    """A 4-DoF twin of one task.
+
+    Attributes:
+        cfg: the twin description.
+        task: the task.
+        model, data: the MuJoCo model and its one ``MjData``.
+        substeps: physics steps per control step.
+        control_dt: control period [s].
+        action_scale: TCP displacement [m] per step at full action.
+        action_low, action_high: (4,) action bounds (-1 and 1).
+        bounds_low, bounds_high: (3,) [m] TCP workspace.
+        max_width: largest finger opening [m].
+        slide_qpos_idx, slide_dof_idx: (3,) indices of the slides in qpos / qvel.
+        finger_qpos_idx: (2,) indices of the two finger joints in qpos.
+        object_qpos_idx: (n_obj, 7) indices of each object's free joint in qpos.
+        object_dof_idx: (n_obj, 6) indices of each object's free joint in qvel.
+        slide_ctrl_idx: (3,) indices of the slide actuators in ctrl.
+        gripper_ctrl_idx: index of the gripper actuator in ctrl.
+        episode: the current episode (``None`` before the first reset).
+    """
+
+    def __init__(self, cfg: TwinConfig, task: Task | str | None = None) -> None:
+        if task is None or isinstance(task, str):
+            task = get_task(task or cfg.task)
+        if task.name != cfg.task:
+            task.check_config(cfg, origin=f"twin for {cfg.task!r}")
+        self.cfg = cfg
+        self.task = task
+        self.model = compile_spec(build_twin_spec(cfg))
+        self.data = mujoco.MjData(self.model)
+        self.substeps = cfg.physics.substeps
+        self.control_dt = cfg.physics.control_dt
+        self.action_scale = cfg.physics.action_scale
+        self.action_low = -np.ones(4)
+        self.action_high = np.ones(4)
+        self.bounds_low = np.array(cfg.gripper.bounds_low)
+        self.bounds_high = np.array(cfg.gripper.bounds_high)
+        self.max_width = HAND_MAX_WIDTH
+        m = self.model
+        self.slide_qpos_idx = np.array([m.joint(j).qposadr[0] for j in SLIDE_JOINTS])
+        self.slide_dof_idx = np.array([m.joint(j).dofadr[0] for j in SLIDE_JOINTS])
+        self.finger_qpos_idx = np.array([m.joint(f"fr3_finger_joint{k}").qposadr[0] for k in (1, 2)])
+        n_obj = cfg.n_objects
+        qadr = [m.joint(f"{OBJECT_PREFIX}{i}_joint").qposadr[0] for i in range(n_obj)]
+        vadr = [m.joint(f"{OBJECT_PREFIX}{i}_joint").dofadr[0] for i in range(n_obj)]
+        self.object_qpos_idx = (np.array(qadr, dtype=np.int64)[:, None] + np.arange(7)).reshape(n_obj, 7)
+        self.object_dof_idx = (np.array(vadr, dtype=np.int64)[:, None] + np.arange(6)).reshape(n_obj, 6)
+        self.slide_ctrl_idx = np.array([m.actuator(a).id for a in SLIDE_ACTUATORS])
+        self.gripper_ctrl_idx = int(m.actuator("fr3_gripper").id)
+        self._goal_mocap = np.array(
+            [m.body(f"{GOAL_PREFIX}{k}").mocapid[0] for k in range(max(1, task.n_goals))])
+        self.episode: Episode | None = None
+        self._state_size = mujoco.mj_stateSize(m, STATE_SPEC)
+        mujoco.mj_forward(m, self.data)
+
+    # -- sizes ----------------------------------------------------------------------------------
+    @property
+    def nq(self) -> int:
+        """Length of qpos."""
+        return int(self.model.nq)
+
+    @property
+    def nv(self) -> int:
+        """Length of qvel."""
+        return int(self.model.nv)
+
+    @property
+    def nu(self) -> int:
+        """Length of ctrl."""
+        return int(self.model.nu)
+
+    @property
+    def state_size(self) -> int:
+        """Length of :meth:`get_state`'s vector."""
+        return int(self._state_size)
+
+    # -- episodes -------------------------------------------------------------------------------
+    def reset(self, seed: int | None = None) -> Episode:
+        """Start a new episode drawn by the task's seeded sampler.
+
+        Args:
+            seed: the episode's seed; ``None`` draws one from the OS (and records it).
+
+        Returns:
+            The episode (also kept as :attr:`episode`).
+        """
+        if seed is None:
+            seed = int(np.random.SeedSequence().entropy % (2**31))  # type: ignore[operator]
+        rng = np.random.default_rng(seed)
+        episode = self.task.sample_episode(rng, self.cfg, seed=seed)
+        self.reset_to(episode)
+        return episode
+
+    def reset_to(self, episode: Episode) -> None:
+        """Put the twin into an episode's start state (objects, goals, gripper at rest)."""
+        if episode.n_objects != self.cfg.n_objects:
+            raise ConfigError(f"episode has {episode.n_objects} object(s), the twin "
+                              f"{self.cfg.n_objects}")
+        if episode.goals.shape[0] != len(self._goal_mocap):
+            raise ConfigError(f"episode has {episode.goals.shape[0]} goal(s), the twin "
+                              f"{len(self._goal_mocap)}")
+        m, d = self.model, self.data
+        mujoco.mj_resetData(m, d)
+        d.qpos[self.slide_qpos_idx] = episode.gripper_start
+        d.qpos[self.finger_qpos_idx] = 0.5 * episode.gripper_start_width
+        if episode.n_objects:
+            d.qpos[self.object_qpos_idx] = episode.object_start
+        d.qvel[:] = 0.0
+        self.set_goals(episode.goals)
+        d.ctrl[self.slide_ctrl_idx] = episode.gripper_start
+        d.ctrl[self.gripper_ctrl_idx] = episode.gripper_start_width
+        mujoco.mj_forward(m, d)
+        self.episode = episode
+
+    def set_goals(self, goals: Array) -> None:
+        """Move the goal markers (mocap bodies) to ``goals`` (n_goal, 3) [m]."""
+        goals = np.asarray(goals, dtype=np.float64)
+        if goals.shape != (len(self._goal_mocap), 3):
+            raise ConfigError(f"goals must have shape ({len(self._goal_mocap)}, 3), got {goals.shape}")
+        self.data.mocap_pos[self._goal_mocap] = goals
+
+    # -- stepping -------------------------------------------------------------------------------
+    def step(self, action: Array) -> StateBatch:
+        """Apply one action for one control step (``substeps`` physics steps).
+
+        Args:
+            action: (4,) in [-1, 1] (values outside are clipped).
+
+        Returns:
+            The state after the step (leading shape ``()``).
+        """
+        a = np.asarray(action, dtype=np.float64)
+        if a.shape != (4,) or not np.all(np.isfinite(a)):
+            raise ConfigError(f"action must be 4 finite numbers, got {a!r}")
+        self.data.ctrl[:] = self.action_to_ctrl(self.data.qpos, a)
+        mujoco.mj_step(self.model, self.data, nstep=self.substeps)
+        return self.state()
+
+    def state(self) -> StateBatch:
+        """The current state as a :class:`StateBatch` of leading shape ``()``."""
+        return self.decode(self.data.qpos, self.data.qvel)
+
+    def get_state(self) -> Array:
+        """The full integration state (``mjSTATE_INTEGRATION``) of :attr:`data`."""
+        state = np.empty(self._state_size)
+        mujoco.mj_getState(self.model, self.data, state, STATE_SPEC)
+        return state
+
+    def set_state(self, state: Array) -> None:
+        """Restore a state from :meth:`get_state` and recompute derived quantities."""
+        state = np.asarray(state, dtype=np.float64)
+        if state.shape != (self._state_size,):
+            raise ConfigError(f"state must have shape ({self._state_size},), got {state.shape}")
+        mujoco.mj_setState(self.model, self.data, state, STATE_SPEC)
+        mujoco.mj_forward(self.model, self.data)
+
+    @property
+    def tcp(self) -> Array:
+        """(3,) [m] current TCP position."""
+        return np.array(self.data.qpos[self.slide_qpos_idx])
+
+    @property
+    def finger_width(self) -> float:
+        """Current finger opening [m]."""
+        return float(np.sum(self.data.qpos[self.finger_qpos_idx]))
+
+    # -- vectorised helpers ---------------------------------------------------------------------
+    def action_to_ctrl(self, qpos: Array, action: Array) -> Array:
+        """Map actions to actuator controls for many states at once (pure numpy).
+
+        Args:
+            qpos: (..., nq) joint positions (only the slides are read).
+            action: (..., 4) actions in [-1, 1] (clipped).
+
+        Returns:
+            (..., nu) controls: slide targets [m] = current TCP + ``action_scale * a[:3]`` clipped
+            to the workspace; gripper width target [m] = ``max_width * clip(a[3], 0, 1)``.
+        """
+        qpos = np.asarray(qpos, dtype=np.float64)
+        a = np.clip(np.asarray(action, dtype=np.float64), -1.0, 1.0)
+        lead = np.broadcast_shapes(qpos.shape[:-1], a.shape[:-1])
+        ctrl = np.zeros((*lead, self.nu))
+        tcp = qpos[..., self.slide_qpos_idx]
+        ctrl[..., self.slide_ctrl_idx] = np.clip(tcp + self.action_scale * a[..., :3],
+                                                 self.bounds_low, self.bounds_high)
+        ctrl[..., self.gripper_ctrl_idx] = self.max_width * np.clip(a[..., 3], 0.0, 1.0)
+        return ctrl
+
+    def decode(self, qpos: Array, qvel: Array) -> StateBatch:
+        """Task-relevant state from qpos / qvel of any leading shape (index arrays only).
+
+        Args:
+            qpos: (..., nq).
+            qvel: (..., nv), same leading shape.
+
+        Returns:
+            The :class:`StateBatch` (arrays are copies).
+        """
+        qpos = np.asarray(qpos, dtype=np.float64)
+        qvel = np.asarray(qvel, dtype=np.float64)
+        if qpos.shape[-1] != self.nq or qvel.shape[-1] != self.nv or qpos.shape[:-1] != qvel.shape[:-1]:
+            raise ConfigError(f"decode needs qpos (..., {self.nq}) and qvel (..., {self.nv}) with the "
+                              f"same leading shape, got {qpos.shape} and {qvel.shape}")
+        return StateBatch(
+            tcp=qpos[..., self.slide_qpos_idx],
+            finger_width=qpos[..., self.finger_qpos_idx[0]] + qpos[..., self.finger_qpos_idx[1]],
+            objects_pos=qpos[..., self.object_qpos_idx[:, :3]],
+            objects_quat=qpos[..., self.object_qpos_idx[:, 3:]],
+            objects_linvel=qvel[..., self.object_dof_idx[:, :3]],
+            tcp_vel=qvel[..., self.slide_dof_idx],
+        )
+
+    # -- scoring shortcuts ----------------------------------------------------------------------
+    def reward(self, kind: str = "dense") -> float:
+        """The task's reward of the current state for the current episode."""
+        return float(self.task.reward(self.state(), self._require_episode(), kind))
+
+    def success(self) -> bool:
+        """The task's success test on the current state."""
+        return bool(self.task.success(self.state(), self._require_episode()))
+
+    def _require_episode(self) -> Episode:
+        if self.episode is None:
+            raise ConfigError("no episode yet: call reset() first")
+        return self.episode
