@@ -7,8 +7,8 @@ draw. Rules (see :class:`~franka_icem.twin.config.SamplingConfig`):
 - each start is at least ``min_gripper_distance`` (xy) from the gripper start (Fetch: 0.1 m);
 - starts are at least ``max(min_object_distance, r_i + r_j + 5 mm)`` apart (construction env:
   0.06 m; the footprint term ``r`` keeps objects from overlapping);
-- each start is at least ``min_goal_distance`` (xy) from every on-table goal, and not under a
-  shelf board.
+- each start is at least ``min_goal_distance`` (xy) from every on-table goal and outside the
+  ``goal_keepout`` rectangle around it, and not under a shelf board.
 """
 
 from __future__ import annotations
@@ -97,6 +97,7 @@ def sample_object_starts(
     gxy = np.zeros((0, 2)) if goals_xy is None else np.asarray(goals_xy, dtype=np.float64).reshape(-1, 2)
     grip = np.asarray(cfg.gripper.start[:2])
     layers = cfg.shelf.layers if cfg.shelf is not None else ()
+    keepout = np.asarray(s.goal_keepout)
     for _ in range(s.max_tries):
         xy = np.zeros((n, 2))
         yaw = np.zeros(n)
@@ -111,6 +112,8 @@ def sample_object_starts(
                 if np.linalg.norm(xy[i] - grip) < s.min_gripper_distance:
                     ok = False
                 if gxy.size and np.min(np.linalg.norm(gxy - xy[i], axis=-1)) < s.min_goal_distance:
+                    ok = False
+                if gxy.size and np.any(np.all(np.abs(gxy - xy[i]) < keepout, axis=-1)):
                     ok = False
                 if any(layer.contains_xy(xy[i], margin=-obj.footprint_radius) for layer in layers):
                     ok = False
@@ -130,5 +133,6 @@ def sample_object_starts(
     raise ConfigError(
         f"cannot place {n} object(s) for task {cfg.task!r} within {s.max_tries} tries: the start "
         f"regions are too small for min_gripper_distance = {s.min_gripper_distance:g} m, "
-        f"min_object_distance = {s.min_object_distance:g} m and min_goal_distance = "
-        f"{s.min_goal_distance:g} m (or the fixed starts break these rules)")
+        f"min_object_distance = {s.min_object_distance:g} m, min_goal_distance = "
+        f"{s.min_goal_distance:g} m and goal_keepout = {list(s.goal_keepout)} m (or the fixed starts "
+        "break these rules)")

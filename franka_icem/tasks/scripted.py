@@ -96,20 +96,25 @@ class PushPolicy(ScriptedPolicy):
         goal = self.episode.goals[0]
         tcp = state.tcp
         u, dist = self.direction(obj[:2], goal[:2])
-        behind = obj[:2] - u * self.offset
         z_push = self.bottom + self.push_height
         rel = tcp[:2] - obj[:2]
         along = float(rel @ u)
         lateral = float(rel @ np.array([-u[1], u[0]]))
-        if along < -0.5 * self.offset and abs(lateral) < 0.012:
-            if tcp[2] > z_push + 0.01:  # behind it but high: go down
-                return self.move(tcp, np.array([behind[0], behind[1], z_push]), CLOSE)
+        if along < -0.5 * self.offset and abs(lateral) < 0.012 and tcp[2] < z_push + 0.01:
             step = min(dist, 0.5 * self.scale)
             target_xy = tcp[:2] + u * step - np.array([-u[1], u[0]]) * lateral * 0.5
             return self.move(tcp, np.array([target_xy[0], target_xy[1], z_push]), CLOSE)
-        # get behind: over the object's height first, then above the point behind it
+        return self.approach(state, obj[:2] - u * self.offset)
+
+    def approach(self, state: StateBatch, behind: Array) -> Array:
+        """Action that brings the TCP down to pushing height at ``behind`` (2,) without touching
+        the object on the way (over it if it is in between)."""
+        tcp = state.tcp
+        obj = state.objects_pos[0]
+        z_push = self.bottom + self.push_height
         z_over = self.bottom + self.episode.object_size[0, 2] + self.clearance
         if np.linalg.norm(tcp[:2] - behind) > 0.01:
+            rel = tcp[:2] - obj[:2]
             if tcp[2] < z_over - 0.01 and np.linalg.norm(rel) < self.offset + 0.03:
                 return self.move(tcp, np.array([tcp[0], tcp[1], z_over]), CLOSE)
             return self.move(tcp, np.array([behind[0], behind[1], max(tcp[2], z_push)]), CLOSE)
@@ -117,38 +122,71 @@ class PushPolicy(ScriptedPolicy):
 
 
 class SlidePolicy(PushPolicy):
-    """Push the puck towards the goal and release it at the speed that stops it there."""
+    """Push the puck towards the goal and let go when it will coast to the goal.
+
+    Once behind the puck, the gripper accelerates softly along the puck-to-goal line (the pads'
+    friction makes the puck follow the pusher's direction of motion), steering against the
+    puck's heading error, and stops when the puck's speed ``v`` brings it closest to the goal on
+    the table's friction (coasting distance ``v^2 / (2 mu g)``, ``mu`` the larger of the table's
+    and the puck's friction, MuJoCo's rule), comparing a release now with one a step later; or
+    when it reaches the workspace edge. Speed and heading come from the puck's displacement over
+    the last control step, which is smoother than its contact-jittered velocity.
+    """
+
+    ramp = 0.15
+    """Increase of the along-line action per control step (a soft start, no impact)."""
+    steer_gain = 0.5
+    """Heading correction: pusher direction = line + gain * (line - puck heading)."""
 
     def __init__(self, cfg: TwinConfig, episode: Episode) -> None:
         super().__init__(cfg, episode)
         mu = max(cfg.table.friction, cfg.objects[0].friction)
         self.decel = mu * GRAVITY
+        self.offset = self.radius + 0.02  # a 1 cm gap: the soft start closes it
         self.released = False
-        self.speed = 0.0
+        self.a_along = 0.0
+        self.trace: list[Array] = []
 
     def __call__(self, state: StateBatch) -> Array:
         obj = state.objects_pos[0]
         goal = self.episode.goals[0]
         tcp = state.tcp
-        if self.released:  # back off and wait
-            return self.move(tcp, np.array([tcp[0] - 0.05, tcp[1], tcp[2] + 0.02]), CLOSE, max_step=0.3)
+        if self.released:  # stop, then back off slowly
+            return self.move(tcp, np.array([tcp[0] - 0.01, tcp[1], tcp[2] + 0.01]), CLOSE, max_step=0.2)
         u, dist = self.direction(obj[:2], goal[:2])
-        obj_speed = float(np.linalg.norm(state.objects_linvel[0, :2]))
         rel = tcp[:2] - obj[:2]
         along = float(rel @ u)
         lateral = float(rel @ np.array([-u[1], u[0]]))
-        in_position = along < -0.5 * self.offset and abs(lateral) < 0.01 and tcp[2] < self.bottom + 0.04
-        if not in_position and self.speed == 0.0:
-            return super().__call__(state)
-        # the speed that carries the puck the remaining distance, a little short of it
-        need = float(np.sqrt(2.0 * self.decel * max(dist - 0.005, 0.0)))
-        if obj_speed >= need or tcp[0] >= self.high[0] - 0.005:
+        in_position = (along < -0.5 * self.offset and abs(lateral) < 0.008
+                       and abs(tcp[2] - (self.bottom + self.push_height)) < 0.004
+                       and np.linalg.norm(state.tcp_vel) < 0.05)
+        if not self.trace and not in_position:
+            return self.approach(state, obj[:2] - u * self.offset)
+        self.trace.append(obj[:2].copy())
+        dt = self.cfg.physics.control_dt
+        if len(self.trace) >= 3:
+            step = self.trace[-1] - self.trace[-2]
+            v = float(np.linalg.norm(step)) / dt
+            v_prev = float(np.linalg.norm(self.trace[-2] - self.trace[-3])) / dt
+            v_next = v + max(v - v_prev, 0.0)
+            over_now = v * v / (2.0 * self.decel) - dist
+            over_next = v_next * v_next / (2.0 * self.decel) - (dist - v * dt)
+            if over_now >= -0.005 or abs(over_now) <= abs(over_next):
+                self.released = True
+                return self.move(tcp, tcp, CLOSE)
+            if v > 0.05:
+                heading = step / np.linalg.norm(step)
+                steer = u + self.steer_gain * (u - heading)
+                u = steer / np.linalg.norm(steer)
+        else:
+            v = 0.0
+        if np.any(tcp[:2] + u * 0.01 > self.high[:2]) or np.any(tcp[:2] + u * 0.01 < self.low[:2]):
             self.released = True
-            return self.move(tcp, tcp - np.array([0.05, 0.0, 0.0]), CLOSE)
-        self.speed = min(self.speed + 0.15, need + 0.05)
-        step = self.speed * self.cfg.physics.control_dt
-        target_xy = tcp[:2] + u * step - np.array([-u[1], u[0]]) * lateral * 0.5
-        return self.move(tcp, np.array([target_xy[0], target_xy[1], tcp[2]]), CLOSE)
+            return self.move(tcp, tcp, CLOSE)
+        self.a_along = min(1.0, self.a_along + self.ramp)
+        a_xy = u * self.a_along
+        z_err = (self.bottom + self.push_height - tcp[2]) / self.scale
+        return np.array([a_xy[0], a_xy[1], np.clip(z_err, -1, 1), CLOSE])
 
 
 @dataclass
@@ -160,8 +198,8 @@ class _Phase:
 class PickPlacePolicy(ScriptedPolicy):
     """Pick every object in turn (object 0 first) and put it at its goal."""
 
-    hold_steps = 6
-    """Control steps the fingers are given to close or open."""
+    hold_steps = 3
+    """Control steps the fingers are given to close or open (they take about two)."""
     tolerance = 0.006
     """TCP position error [m] at which a motion phase ends."""
 

@@ -48,19 +48,6 @@ CONTACT_STATIC = (1, 0)
 CONTACT_HAND = (2, 1)
 CONTACT_OBJECT = (4, 7)
 
-SLIDE_KP = 2000.0
-"""Slide position gain [N/m] (prototype: reliable grasp, lift and stack)."""
-SLIDE_KV = 100.0
-"""Slide damping gain [N s/m]."""
-SLIDE_FORCE = 60.0
-"""Slide force limit [N]."""
-FINGER_KP = 1000.0
-"""Gripper (width) position gain [N/m]."""
-FINGER_KV = 20.0
-"""Gripper damping gain [N s/m]."""
-FINGER_FORCE = 30.0
-"""Gripper force limit [N] on each finger."""
-
 TABLE_HEIGHT = 0.75
 """Height [m] of the table top above the (visual) floor."""
 
@@ -232,8 +219,9 @@ def build_twin_spec(cfg: TwinConfig) -> mujoco.MjSpec:
 
     The slide joints ``twin_x/y/z`` are set up so that their ``qpos`` *is* the TCP position in the
     base frame (their ranges are the workspace bounds, ``qpos0`` the gripper start). Their
-    position actuators (same names) use kp 2000 N/m, kv 100 N s/m and a 60 N force limit; the
-    gripper actuator ``fr3_gripper`` (control: opening width [m]) kp 1000 N/m, kv 20 N s/m, 30 N.
+    position actuators (same names) and the gripper actuator ``fr3_gripper`` (control: opening
+    width [m]) use the gains of ``cfg.physics`` (defaults: slides kp 2000 N/m, kv 100 N s/m,
+    60 N; gripper kp 1000 N/m, kv 20 N s/m, 30 N), replacing whatever the hand file sets.
     The hand is gravity-compensated, as the real arm holds it.
 
     Returns:
@@ -262,19 +250,20 @@ def build_twin_spec(cfg: TwinConfig) -> mujoco.MjSpec:
         for geom in body.geoms:
             if geom.contype or geom.conaffinity:
                 _set_contact(geom, CONTACT_HAND)
+    ph = cfg.physics
     for i, name in enumerate(SLIDE_ACTUATORS):
         act = spec.add_actuator(name=name, target=name, trntype=mujoco.mjtTrn.mjTRN_JOINT)
-        act.set_to_position(kp=SLIDE_KP, kv=SLIDE_KV)
+        act.set_to_position(kp=ph.slide_kp, kv=ph.slide_kv)
         act.ctrlrange = [lo[i], hi[i]]
         act.ctrllimited = mujoco.mjtLimited.mjLIMITED_TRUE
-        act.forcerange = [-SLIDE_FORCE, SLIDE_FORCE]
+        act.forcerange = [-ph.slide_force, ph.slide_force]
         act.forcelimited = mujoco.mjtLimited.mjLIMITED_TRUE
     grip = spec.actuator("fr3_gripper")
     if grip is None:
         raise ModelError("the hand model has no actuator 'fr3_gripper'")
-    # our gains (the prototype's), whatever the hand file says
-    grip.set_to_position(kp=FINGER_KP, kv=FINGER_KV)
-    grip.forcerange = [-FINGER_FORCE, FINGER_FORCE]
+    # our gains, whatever the hand file says
+    grip.set_to_position(kp=ph.gripper_kp, kv=ph.gripper_kv)
+    grip.forcerange = [-ph.gripper_force, ph.gripper_force]
     grip.forcelimited = mujoco.mjtLimited.mjLIMITED_TRUE
     from franka_icem.tasks import get_task
 

@@ -70,12 +70,23 @@ class PhysicsConfig:
     Attributes:
         timestep: physics step [s] (MuJoCo ``opt.timestep``), default 0.002 (Fetch).
         substeps: physics steps per control step, default 20, i.e. 25 Hz control.
-        action_scale: TCP displacement [m] per control step at ``|a| = 1`` (Fetch: 0.05).
+        action_scale: TCP target offset [m] per control step at ``|a| = 1`` (Fetch: 0.05).
+        slide_kp, slide_kv, slide_force: gains [N/m], [N s/m] and force limit [N] of the x/y/z
+            slide servos. With the defaults (from the prototype: a reliable grasp, lift and stack)
+            the TCP moves about 0.029 m per step at full action (0.72 m/s), not the full
+            ``action_scale``: the servo lags its target.
+        gripper_kp, gripper_kv, gripper_force: gains and force limit [N] of the finger-width servo.
     """
 
     timestep: float = 0.002
     substeps: int = 20
     action_scale: float = 0.05
+    slide_kp: float = 2000.0
+    slide_kv: float = 100.0
+    slide_force: float = 60.0
+    gripper_kp: float = 1000.0
+    gripper_kv: float = 20.0
+    gripper_force: float = 30.0
 
     @property
     def control_dt(self) -> float:
@@ -263,12 +274,17 @@ class SamplingConfig:
             never less than the sum of the two footprint radii plus 5 mm, so objects cannot overlap.
         min_goal_distance: least xy distance [m] of every object start from every on-table goal,
             so an episode is not solved at reset and a tower site is free.
+        goal_keepout: (2,) [m] half-extents (x, y) of a rectangle around every on-table goal that
+            object starts must also avoid (0, 0: none). The Franka Hand's housing is 0.2 m wide
+            along y, so grasping a block beside a two-block tower hits the tower unless the block
+            is about 0.13 m away in y; the stack scenes use (0.06, 0.13).
         max_tries: rejection-sampling attempts before the sampler gives up.
     """
 
     min_gripper_distance: float = 0.10
     min_object_distance: float = 0.06
     min_goal_distance: float = 0.10
+    goal_keepout: Vec2 = (0.0, 0.0)
     max_tries: int = 1000
 
 
@@ -494,6 +510,12 @@ def _read_physics(t: _Table | None) -> PhysicsConfig:
         timestep=t.number("timestep", 0.002, lo=1e-4, hi=0.01, unit="s"),
         substeps=t.integer("substeps", 20, lo=1, hi=500),
         action_scale=t.number("action_scale", 0.05, lo=0.0, hi=0.2, lo_open=True, unit="m"),
+        slide_kp=t.number("slide_kp", 2000.0, lo=0.0, hi=1e5, lo_open=True, unit="N/m"),
+        slide_kv=t.number("slide_kv", 100.0, lo=0.0, hi=1e4, unit="N s/m"),
+        slide_force=t.number("slide_force", 60.0, lo=0.0, hi=1000.0, lo_open=True, unit="N"),
+        gripper_kp=t.number("gripper_kp", 1000.0, lo=0.0, hi=1e5, lo_open=True, unit="N/m"),
+        gripper_kv=t.number("gripper_kv", 20.0, lo=0.0, hi=1e4, unit="N s/m"),
+        gripper_force=t.number("gripper_force", 30.0, lo=0.0, hi=70.0, lo_open=True, unit="N"),
     )
     t.finish()
     return cfg
@@ -604,6 +626,8 @@ def _read_sampling(t: _Table | None) -> SamplingConfig:
         min_gripper_distance=t.number("min_gripper_distance", 0.10, lo=0.0, hi=1.0, unit="m"),
         min_object_distance=t.number("min_object_distance", 0.06, lo=0.0, hi=1.0, unit="m"),
         min_goal_distance=t.number("min_goal_distance", 0.10, lo=0.0, hi=1.0, unit="m"),
+        goal_keepout=_v2(t.vector("goal_keepout", 2, required=False, lo=0.0, hi=1.0, unit="m"))
+        or (0.0, 0.0),
         max_tries=t.integer("max_tries", 1000, lo=1, hi=1_000_000),
     )
     t.finish()
