@@ -269,6 +269,11 @@ def plan_task(
     result = run_mpc(system, planner, max_steps, progress=progress, recorder=recorder)
     wall = time.perf_counter() - t0
 
+    final = env.state()
+    if episode.n_objects:
+        final_errors = np.linalg.norm(final.objects_pos - episode.goals, axis=-1)
+    else:
+        final_errors = np.linalg.norm(final.tcp - episode.goals, axis=-1)
     twin_file = req.twin
     metadata: dict[str, Any] = {
         "seed": req.seed,
@@ -282,6 +287,7 @@ def plan_task(
         "workspace": workspace,
         "episode": episode.to_dict(),
         "steps": result.steps,
+        "final_object_error": final_errors.tolist(),
         "max_steps": max_steps,
         "wall_time_s": wall,
         "planning_time_s": result.planning_time,

@@ -11,6 +11,7 @@ from numpy.typing import NDArray
 from franka_icem.errors import ConfigError
 from franka_icem.tasks.base import Episode, StateBatch, SuccessConfig, Task
 from franka_icem.tasks.redesigned_reward import RedesignedRewardConfig, redesigned_reward
+from franka_icem.tasks.staged_reward import StagedRewardConfig, staged_reward
 
 if TYPE_CHECKING:
     from franka_icem.twin.config import TwinConfig
@@ -29,18 +30,22 @@ class PlacementTask(Task):
         ``redesigned``: the paper's ``R = R_base + R_lift + R_gripper``, exactly
             (:mod:`franka_icem.tasks.redesigned_reward`, parameters :attr:`redesigned`).
         ``redesigned_smooth``: the smooth variant (parameters :attr:`redesigned_smooth`).
+        ``staged``: franka-icem's staged reward without the exact form's traps
+            (:mod:`franka_icem.tasks.staged_reward`, parameters :attr:`staged`).
     """
 
-    reward_kinds: ClassVar[tuple[str, ...]] = ("dense", "sparse", "redesigned", "redesigned_smooth")
+    reward_kinds: ClassVar[tuple[str, ...]] = ("dense", "sparse", "redesigned", "redesigned_smooth", "staged")
 
     def __init__(
         self,
         success_config: SuccessConfig | None = None,
         redesigned: RedesignedRewardConfig | None = None,
         redesigned_smooth: RedesignedRewardConfig | None = None,
+        staged: StagedRewardConfig | None = None,
     ) -> None:
         super().__init__(success_config)
         self.redesigned = redesigned or RedesignedRewardConfig(smooth=False)
+        self.staged = staged or StagedRewardConfig()
         self.redesigned_smooth = redesigned_smooth or RedesignedRewardConfig(smooth=True)
         if self.redesigned.smooth:
             raise ConfigError("the 'redesigned' reward is the paper's exact form; pass smooth=False "
@@ -56,6 +61,9 @@ class PlacementTask(Task):
         if kind == "dense":
             d = np.linalg.norm(states.objects_pos - episode.goals, axis=-1)
             return np.asarray(-np.sum(d, axis=-1))
+        if kind == "staged":
+            return staged_reward(states.objects_pos, states.tcp, states.finger_width, episode.goals,
+                                 self.staged)
         cfg = self.redesigned if kind == "redesigned" else self.redesigned_smooth
         return redesigned_reward(states.objects_pos, states.tcp, episode.goals, cfg)
 

@@ -1,0 +1,120 @@
+"""A staged placement reward that MPC can climb: franka-icem's default for stack and shelf.
+
+The paper's redesigned reward (:mod:`franka_icem.tasks.redesigned_reward`) is kept exact for
+reproduction, but as written it has cliffs (placing object 0 lowers the reward) and rewards
+pushing the upper block against the lower one. This reward keeps the paper's decomposition (one
+active object at a time, the gripper drawn to it, the next object's terms switched on once the
+previous one is placed) and removes those traps:
+
+For objects j = 0 .. n-1 with smooth gates ``g_j = prod_{i<j} sigmoid((r - d_i) / w)``::
+
+    R = sum_j  g_j * (-d_j - c * clear_j)  +  (1 - g_j) * (-F)        progress of object j
+      - sum_j  a_j * |p_tcp - p_j|                                      reach the active object
+      + g_n * o * open                                                  release at the end
+
+* ``d_j``: distance of object j from its goal; ``F`` (``far_penalty``) is charged while object j's
+  gate is closed, so placing an object always raises the reward (no cliff).
+* ``clear_j = max(0, h_goal_j + clearance - h_j) * sigmoid((dxy_j - r_xy) / w)``: while object j
+  is away from its goal in xy it should travel at least ``clearance`` above its goal height, i.e.
+  be carried over the tower, not pushed into it.
+* ``a_j = g_j - g_{j+1}``: the active object's weight (the gates telescope, so the weights sum to
+  one); ``open`` is the finger opening over the hand's stroke, rewarded once every object is in
+  place so the last object is released.
+"""
+
+from __future__ import annotations
+
+from dataclasses import dataclass
+
+import numpy as np
+from numpy.typing import NDArray
+
+from franka_icem.errors import ConfigError
+
+__all__ = ["StagedRewardConfig", "staged_reward"]
+
+Array = NDArray[np.float64]
+
+
+@dataclass(frozen=True)
+class StagedRewardConfig:
+    """Parameters of :func:`staged_reward`.
+
+    Attributes:
+        place_radius: r [m], distance at which an object counts as placed (gate at 0.5).
+        gate_width: w [m], logistic width of the gates.
+        far_penalty: F [m], charged per object whose gate is closed; must exceed the largest
+            reach + carry distance so that placing always pays.
+        clearance: [m] travel height above the goal height while away from the goal in xy.
+        clearance_weight: c [-].
+        clearance_radius: r_xy [m], xy distance from the goal below which the object may descend.
+        open_weight: o [-], weight of the finger opening once everything is placed.
+        max_width: [m] hand stroke (normalises the opening).
+    """
+
+    place_radius: float = 0.02
+    gate_width: float = 0.005
+    far_penalty: float = 1.0
+    clearance: float = 0.03
+    clearance_weight: float = 1.0
+    clearance_radius: float = 0.02
+    open_weight: float = 0.2
+    max_width: float = 0.08
+
+    def __post_init__(self) -> None:
+        for name in ("place_radius", "gate_width", "far_penalty", "clearance_radius", "max_width"):
+            v = getattr(self, name)
+            if not (np.isfinite(v) and v > 0):
+                raise ConfigError(f"StagedRewardConfig.{name} must be > 0, got {v!r}")
+        for name in ("clearance", "clearance_weight", "open_weight"):
+            v = getattr(self, name)
+            if not (np.isfinite(v) and v >= 0):
+                raise ConfigError(f"StagedRewardConfig.{name} must be >= 0, got {v!r}")
+
+
+def _sigmoid(x: Array) -> Array:
+    return 0.5 * (1.0 + np.tanh(0.5 * x))
+
+
+def staged_reward(
+    objects_pos: Array,
+    tcp: Array,
+    finger_width: Array,
+    goals: Array,
+    config: StagedRewardConfig | None = None,
+) -> Array:
+    """The staged reward for states of any leading shape ``...``.
+
+    Args:
+        objects_pos: (..., n, 3) [m] object centres, in placing order.
+        tcp: (..., 3) [m] TCP position.
+        finger_width: (...,) [m] finger opening.
+        goals: (n, 3) [m] goal centres.
+        config: parameters.
+
+    Returns:
+        (...,) reward (higher is better; at most ``open_weight``).
+    """
+    cfg = config or StagedRewardConfig()
+    p = np.asarray(objects_pos, dtype=np.float64)
+    g = np.asarray(goals, dtype=np.float64)
+    n = p.shape[-2]
+    if g.shape != (n, 3):
+        raise ConfigError(f"staged reward: goals must have shape ({n}, 3), got {g.shape}")
+    diff = p - g
+    d = np.linalg.norm(diff, axis=-1)  # (..., n)
+    dxy = np.linalg.norm(diff[..., :2], axis=-1)
+    placed = _sigmoid((cfg.place_radius - d) / cfg.gate_width)
+    ones = np.ones_like(d[..., :1])
+    gates = np.concatenate([ones, np.cumprod(placed, axis=-1)], axis=-1)  # (..., n + 1)
+    g_j, g_all = gates[..., :n], gates[..., n]
+    low = np.maximum(0.0, g[:, 2] + cfg.clearance - p[..., 2])
+    away = _sigmoid((dxy - cfg.clearance_radius) / cfg.gate_width)
+    clear = low * away
+    progress = g_j * (-d - cfg.clearance_weight * clear) + (1.0 - g_j) * (-cfg.far_penalty)
+    active = g_j - gates[..., 1:]
+    reach = np.linalg.norm(p - np.asarray(tcp)[..., None, :], axis=-1)
+    opening = np.clip(np.asarray(finger_width) / cfg.max_width, 0.0, 1.0)
+    return np.asarray(
+        np.sum(progress, axis=-1) - np.sum(active * reach, axis=-1) + cfg.open_weight * g_all * opening
+    )

@@ -1,0 +1,147 @@
+"""Planning real tasks in the twin: plan_task, the plan command and bad input."""
+
+from __future__ import annotations
+
+import json
+from pathlib import Path
+
+import numpy as np
+import pytest
+from typer.testing import CliRunner
+
+from franka_icem.cartesian_plan import load_plan
+from franka_icem.cli import app
+from franka_icem.errors import ConfigError
+from franka_icem.plan_task import TASK_DEFAULTS, TaskPlanConfig, plan_task
+from franka_icem.planners import PlannerConfig, save_transfer_library
+
+runner = CliRunner()
+
+
+def test_icem_solves_reach() -> None:
+    result = plan_task(TaskPlanConfig(task="reach", planner="icem", seed=0))
+    plan = result.plan
+    assert plan.success
+    assert plan.num_steps < 30
+    goal = np.asarray(result.episode.goals[0])
+    assert np.linalg.norm(plan.tcp[-1] - goal) <= 0.05
+    assert plan.tcp.shape == (plan.num_steps + 1, 3)
+    assert plan.metadata["planner"] == "icem"
+    json.dumps(plan.to_dict())  # metadata is JSON-clean
+
+
+def test_icem_solves_push() -> None:
+    result = plan_task(TaskPlanConfig(task="push", planner="icem", seed=0))
+    assert result.plan.success
+    assert result.plan.num_steps < 50
+
+
+def test_same_seed_same_plan() -> None:
+    cfg = PlannerConfig(horizon=10, samples=20, elites=5)
+    a = plan_task(TaskPlanConfig(task="reach", planner="icem", seed=3, config=cfg, max_steps=6)).plan
+    b = plan_task(TaskPlanConfig(task="reach", planner="icem", seed=3, config=cfg, max_steps=6)).plan
+    np.testing.assert_array_equal(a.actions, b.actions)
+    np.testing.assert_array_equal(a.tcp, b.tcp)
+
+
+@pytest.mark.slow
+def test_icem_beats_random_shooting_on_push_at_equal_budget() -> None:
+    # equal budget: iCEM simulates 40 + 40 + 40 (+ a few reused) sequences per step; RS 120
+    final = {}
+    for name, cfg in (("rs", PlannerConfig(samples=120, horizon=20)),
+                      ("icem", PlannerConfig(samples=40, horizon=20))):
+        errors = []
+        for seed in range(3):
+            res = plan_task(TaskPlanConfig(task="push", planner=name, seed=seed, config=cfg,
+                                           max_steps=30))
+            errors.append(float(np.linalg.norm(
+                res.plan.metadata["final_object_error"])))
+        final[name] = float(np.mean(errors))
+    assert final["icem"] < final["rs"]
+
+
+def test_icem_tl_runs_on_stack_with_the_shipped_library() -> None:
+    res = plan_task(TaskPlanConfig(task="stack", seed=0, max_steps=3))
+    assert res.plan.metadata["planner"] == "icem-tl"
+    assert res.plan.metadata["transfer_from"].endswith("pick_and_place.npz")
+    assert res.plan.num_steps == 3
+    assert not res.plan.success
+
+
+@pytest.mark.parametrize(
+    ("request_kwargs", "match"),
+    [
+        ({"task": "juggle"}, "unknown task 'juggle'; valid: reach, push"),
+        ({"task": "push", "planner": "ppo"}, "unknown planner 'ppo'; valid: rs, cem, icem, icem-tl"),
+        ({"task": "push", "planner": "icem-tl"}, "needs --transfer-from"),
+        ({"task": "push", "max_steps": 0}, "max_steps must be >= 1"),
+    ],
+)
+def test_bad_requests(request_kwargs: dict, match: str) -> None:
+    with pytest.raises(ConfigError, match=match):
+        TaskPlanConfig(**request_kwargs).resolved()
+
+
+def test_bad_reward_kind() -> None:
+    with pytest.raises(ConfigError, match="no reward kind 'fancy'"):
+        plan_task(TaskPlanConfig(task="push", planner="icem", reward="fancy", max_steps=1))
+
+
+def test_missing_transfer_library() -> None:
+    with pytest.raises(ConfigError, match="no transfer library for 'nonexistent'"):
+        plan_task(TaskPlanConfig(task="stack", transfer_from="nonexistent", max_steps=1))
+
+
+def test_transfer_library_from_another_workspace_is_rejected(tmp_path: Path) -> None:
+    res = plan_task(TaskPlanConfig(task="reach", planner="icem", max_steps=2, record_transfer=True))
+    assert res.library is not None
+    foreign = type(res.library)(
+        task="reach", workspace={**res.library.workspace, "action_scale": 0.1},
+        elites=res.library.elites, elite_returns=res.library.elite_returns,
+        mean=res.library.mean, std=res.library.std, success=False,
+    )
+    path = save_transfer_library(foreign, tmp_path / "foreign.npz")
+    with pytest.raises(ConfigError, match="another workspace"):
+        plan_task(TaskPlanConfig(task="stack", transfer_from=str(path), max_steps=1))
+
+
+def test_every_task_has_defaults() -> None:
+    from franka_icem.tasks import TASK_NAMES, get_task
+
+    for name in TASK_NAMES:
+        d = TASK_DEFAULTS[name]
+        assert d.reward in get_task(name).reward_kinds
+
+
+def test_plan_command_writes_a_plan(tmp_path: Path) -> None:
+    out = tmp_path / "reach.plan.json"
+    result = runner.invoke(app, ["plan", "--task", "reach", "--planner", "icem", "--quiet",
+                                 "-o", str(out)])
+    assert result.exit_code == 0, result.output
+    assert "succeeded" in result.output
+    plan = load_plan(out)
+    assert plan.success and plan.task == "reach"
+
+
+def test_plan_command_exits_1_on_failure_and_still_writes(tmp_path: Path) -> None:
+    out = tmp_path / "push.plan.json"
+    result = runner.invoke(app, ["plan", "--task", "push", "--planner", "icem", "--max-steps", "1",
+                                 "--quiet", "-o", str(out)])
+    assert result.exit_code == 1
+    assert "did not succeed" in result.output
+    assert not load_plan(out).success
+
+
+@pytest.mark.parametrize(
+    ("args", "match"),
+    [
+        (["--task", "juggle"], "unknown task"),
+        (["--task", "push", "--samples", "5", "--elites", "10"], "must not exceed samples"),
+        (["--task", "push", "--horizon", "-2"], "horizon"),
+        (["--task", "stack", "--transfer-from", "nowhere"], "no transfer library"),
+    ],
+)
+def test_plan_command_bad_input(args: list[str], match: str) -> None:
+    result = runner.invoke(app, ["plan", *args, "--quiet"])
+    assert result.exit_code == 2
+    assert match in result.output
