@@ -21,6 +21,7 @@ import mujoco
 import numpy as np
 
 from franka_icem.errors import ModelError
+from franka_icem.tasks.base import Episode
 from franka_icem.twin.config import ObjectConfig, TwinConfig
 from franka_icem.twin.hand import HAND_BODY, HAND_TCP_OFFSET, twin_hand_spec
 
@@ -36,6 +37,7 @@ __all__ = [
     "build_fr3_scene_spec",
     "build_twin_spec",
     "compile_spec",
+    "place_episode",
 ]
 
 OBJECT_PREFIX = "object"
@@ -47,6 +49,11 @@ SLIDE_ACTUATORS = SLIDE_JOINTS
 CONTACT_STATIC = (1, 0)
 CONTACT_HAND = (2, 1)
 CONTACT_OBJECT = (4, 7)
+
+FINGER_ARMATURE = 0.1
+"""Least armature [kg] of each finger joint in the twin. The fingers are light (~15 g); with less,
+the width servo's damping, once its force saturates at the 30 N limit, is integrated explicitly
+and the fingers chatter (a two-step limit cycle)."""
 
 TABLE_HEIGHT = 0.75
 """Height [m] of the table top above the (visual) floor."""
@@ -136,6 +143,9 @@ def add_environment(spec: mujoco.MjSpec, cfg: TwinConfig, n_goals: int | None = 
     t = cfg.table
     top = t.top_z
     yaw_quat = [math.cos(0.5 * t.yaw), 0.0, 0.0, math.sin(0.5 * t.yaw)]
+    spec.add_texture(name="sky", type=mujoco.mjtTexture.mjTEXTURE_SKYBOX,
+                     builtin=mujoco.mjtBuiltin.mjBUILTIN_GRADIENT, width=512, height=3072,
+                     rgb1=[0.55, 0.65, 0.78], rgb2=[0.05, 0.05, 0.08])
     tex = spec.add_texture(name="floor_grid", type=mujoco.mjtTexture.mjTEXTURE_2D,
                            builtin=mujoco.mjtBuiltin.mjBUILTIN_CHECKER, width=256, height=256,
                            rgb1=[0.35, 0.37, 0.40], rgb2=[0.30, 0.32, 0.35])
@@ -196,10 +206,11 @@ def add_environment(spec: mujoco.MjSpec, cfg: TwinConfig, n_goals: int | None = 
     for k in range(n_goals):
         marker = cfg.objects[k] if k < cfg.n_objects else None
         _add_goal_marker(world, k, marker, [t.center[0], t.center[1], top + 0.3])
-    eye = np.array([t.center[0] + 1.05, t.center[1] - 0.85, top + 0.75])
-    target = np.array([0.5 * (cfg.gripper.bounds_low[0] + cfg.gripper.bounds_high[0]), 0.0, top + 0.1])
+    target = np.array([0.5 * (cfg.gripper.bounds_low[0] + cfg.gripper.bounds_high[0]),
+                       0.5 * (cfg.gripper.bounds_low[1] + cfg.gripper.bounds_high[1]), top + 0.08])
+    eye = target + np.array([0.85, -0.75, 0.6])
     world.add_camera(name="overview", pos=eye.tolist(), quat=_look_at_quat(eye, target), fovy=45.0)
-    eye_top = np.array([target[0] + 0.001, 0.0, top + 1.6])
+    eye_top = target + np.array([0.001, 0.0, 1.5])
     world.add_camera(name="top", pos=eye_top.tolist(), quat=_look_at_quat(eye_top, target), fovy=45.0)
     world.add_light(name="key", pos=[t.center[0], t.center[1] - 0.5, top + 2.0], dir=[0.0, 0.25, -1.0],
                     diffuse=[0.7, 0.7, 0.7], castshadow=True)
@@ -221,7 +232,8 @@ def build_twin_spec(cfg: TwinConfig) -> mujoco.MjSpec:
     base frame (their ranges are the workspace bounds, ``qpos0`` the gripper start). Their
     position actuators (same names) and the gripper actuator ``fr3_gripper`` (control: opening
     width [m]) use the gains of ``cfg.physics`` (defaults: slides kp 2000 N/m, kv 100 N s/m,
-    60 N; gripper kp 1000 N/m, kv 20 N s/m, 30 N), replacing whatever the hand file sets.
+    60 N; gripper kp 1000 N/m, kv 20 N s/m, 30 N), replacing whatever the hand file sets; the
+    finger joints get at least :data:`FINGER_ARMATURE`.
     The hand is gravity-compensated, as the real arm holds it.
 
     Returns:
@@ -258,6 +270,11 @@ def build_twin_spec(cfg: TwinConfig) -> mujoco.MjSpec:
         act.ctrllimited = mujoco.mjtLimited.mjLIMITED_TRUE
         act.forcerange = [-ph.slide_force, ph.slide_force]
         act.forcelimited = mujoco.mjtLimited.mjLIMITED_TRUE
+    for k in (1, 2):
+        finger = spec.joint(f"fr3_finger_joint{k}")
+        if finger is None:
+            raise ModelError(f"the hand model has no joint 'fr3_finger_joint{k}'")
+        finger.armature = max(finger.armature, FINGER_ARMATURE)
     grip = spec.actuator("fr3_gripper")
     if grip is None:
         raise ModelError("the hand model has no actuator 'fr3_gripper'")
@@ -265,6 +282,14 @@ def build_twin_spec(cfg: TwinConfig) -> mujoco.MjSpec:
     grip.set_to_position(kp=ph.gripper_kp, kv=ph.gripper_kv)
     grip.forcerange = [-ph.gripper_force, ph.gripper_force]
     grip.forcelimited = mujoco.mjtLimited.mjLIMITED_TRUE
+    # visual aids: the TCP workspace (site group 3, hidden unless enabled) and the FR3 base
+    centre = [0.5 * (lo[i] + hi[i]) for i in range(3)]
+    spec.worldbody.add_site(name="workspace", type=_BOX, pos=centre, group=3,
+                            size=[0.5 * (hi[i] - lo[i]) for i in range(3)], rgba=[0.2, 0.6, 1.0, 0.08])
+    base = spec.worldbody.add_geom(name="fr3_base_marker", type=mujoco.mjtGeom.mjGEOM_CYLINDER,
+                                   size=[0.08, 0.005, 0.0], pos=[0.0, 0.0, cfg.table.top_z + 0.005],
+                                   rgba=[0.3, 0.3, 0.3, 1.0])
+    _set_contact(base, (0, 0))
     from franka_icem.tasks import get_task
 
     add_environment(spec, cfg, n_goals=max(1, get_task(cfg.task).n_goals))
@@ -297,3 +322,30 @@ def compile_spec(spec: mujoco.MjSpec) -> mujoco.MjModel:
         return spec.compile()
     except ValueError as exc:
         raise ModelError(f"cannot compile scene {spec.modelname!r}: {exc}") from exc
+
+
+def place_episode(model: mujoco.MjModel, data: mujoco.MjData, episode: Episode) -> None:
+    """Put an episode's object starts and goals into any scene built by this module.
+
+    Works on the twin and the FR3 scene alike: objects are found by their free joints
+    ``object<i>_joint``, goals by their mocap bodies ``goal<k>``. The robot is left alone; call
+    ``mj_forward`` afterwards.
+
+    Raises:
+        ModelError: if the scene lacks an object or goal of the episode.
+    """
+    for i in range(episode.n_objects):
+        try:
+            joint = model.joint(f"{OBJECT_PREFIX}{i}_joint")
+        except KeyError as exc:
+            raise ModelError(f"scene has no object {i} (joint '{OBJECT_PREFIX}{i}_joint')") from exc
+        adr = int(joint.qposadr[0])
+        data.qpos[adr:adr + 7] = episode.object_start[i]
+        dof = int(joint.dofadr[0])
+        data.qvel[dof:dof + 6] = 0.0
+    for k, goal in enumerate(episode.goals):
+        try:
+            mocap = int(model.body(f"{GOAL_PREFIX}{k}").mocapid[0])
+        except KeyError as exc:
+            raise ModelError(f"scene has no goal marker '{GOAL_PREFIX}{k}'") from exc
+        data.mocap_pos[mocap] = goal

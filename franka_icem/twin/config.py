@@ -377,11 +377,12 @@ class _Table:
     def has(self, key: str) -> bool:
         return key in self.data
 
-    def raw(self, key: str, required: bool) -> Any:
+    def raw(self, key: str, required: bool, valid: str = "") -> Any:
         self.used.add(key)
         if key not in self.data:
             if required:
-                raise ConfigError(f"{self.origin}: missing field {self.name(key)!r}")
+                hint = f"; {valid}" if valid else ""
+                raise ConfigError(f"{self.origin}: missing field {self.name(key)!r}{hint}")
             return None
         return self.data[key]
 
@@ -394,14 +395,15 @@ class _Table:
         lo_open: bool = False,
         unit: str = "",
     ) -> float:
-        value = self.raw(key, required=default is None)
+        valid = f"expected a number in {_interval(lo, hi, lo_open)}{_unit(unit)}"
+        value = self.raw(key, required=default is None, valid=valid)
         if value is None:
             assert default is not None
             return default
         if isinstance(value, bool) or not isinstance(value, int | float) or not math.isfinite(value):
-            raise self.fail(key, value, f"expected a finite number{_unit(unit)}")
+            raise self.fail(key, value, valid)
         if value < lo or value > hi or (lo_open and value == lo):
-            raise self.fail(key, value, f"expected a number in {_interval(lo, hi, lo_open)}{_unit(unit)}")
+            raise self.fail(key, value, valid)
         return float(value)
 
     def integer(self, key: str, default: int, lo: int, hi: int) -> int:
@@ -424,10 +426,10 @@ class _Table:
         lo_open: bool = False,
         unit: str = "",
     ) -> tuple[float, ...] | None:
-        value = self.raw(key, required=required)
+        valid = f"expected a list of {n} numbers in {_interval(lo, hi, lo_open)}{_unit(unit)}"
+        value = self.raw(key, required=required, valid=valid)
         if value is None:
             return None
-        valid = f"expected {n} finite numbers in {_interval(lo, hi, lo_open)}{_unit(unit)}"
         if not isinstance(value, list) or len(value) != n:
             raise self.fail(key, value, valid)
         out = []
@@ -440,24 +442,23 @@ class _Table:
         return tuple(out)
 
     def string(self, key: str, choices: Sequence[str] | None = None, default: str | None = None) -> str:
-        value = self.raw(key, required=default is None)
+        valid = f"valid choices: {', '.join(choices)}" if choices is not None else "expected a string"
+        value = self.raw(key, required=default is None, valid=valid)
         if value is None:
             assert default is not None
             return default
-        if not isinstance(value, str):
-            raise self.fail(key, value, "expected a string")
-        if choices is not None and value not in choices:
-            raise self.fail(key, value, f"valid choices: {', '.join(choices)}")
+        if not isinstance(value, str) or (choices is not None and value not in choices):
+            raise self.fail(key, value, valid)
         return value
 
     def table(self, key: str, required: bool = True) -> _Table | None:
-        value = self.raw(key, required=required)
+        value = self.raw(key, required=required, valid=f"expected a [{self.name(key)}] table")
         if value is None:
             return None
         return _Table(value, self.name(key), self.origin)
 
     def array_of_tables(self, key: str, required: bool = True) -> list[_Table]:
-        value = self.raw(key, required=required)
+        value = self.raw(key, required=required, valid=f"expected [[{self.name(key)}]] tables")
         if value is None:
             return []
         if not isinstance(value, list):

@@ -61,7 +61,7 @@ class TwinEnv:
         bounds_low, bounds_high: (3,) [m] TCP workspace.
         max_width: largest finger opening [m].
         slide_qpos_idx, slide_dof_idx: (3,) indices of the slides in qpos / qvel.
-        finger_qpos_idx: (2,) indices of the two finger joints in qpos.
+        finger_qpos_idx, finger_dof_idx: (2,) indices of the two finger joints in qpos / qvel.
         object_qpos_idx: (n_obj, 7) indices of each object's free joint in qpos.
         object_dof_idx: (n_obj, 6) indices of each object's free joint in qvel.
         slide_ctrl_idx: (3,) indices of the slide actuators in ctrl.
@@ -90,6 +90,7 @@ class TwinEnv:
         self.slide_qpos_idx = np.array([m.joint(j).qposadr[0] for j in SLIDE_JOINTS])
         self.slide_dof_idx = np.array([m.joint(j).dofadr[0] for j in SLIDE_JOINTS])
         self.finger_qpos_idx = np.array([m.joint(f"fr3_finger_joint{k}").qposadr[0] for k in (1, 2)])
+        self.finger_dof_idx = np.array([m.joint(f"fr3_finger_joint{k}").dofadr[0] for k in (1, 2)])
         n_obj = cfg.n_objects
         qadr = [m.joint(f"{OBJECT_PREFIX}{i}_joint").qposadr[0] for i in range(n_obj)]
         vadr = [m.joint(f"{OBJECT_PREFIX}{i}_joint").dofadr[0] for i in range(n_obj)]

@@ -71,7 +71,7 @@ def placeholder_hand_spec() -> mujoco.MjSpec:
             range=[0.0, FINGER_MAX],
             limited=mujoco.mjtLimited.mjLIMITED_TRUE,
             damping=2.0,
-            armature=0.01,
+            armature=0.1,
         )
         finger.add_geom(
             name=f"fr3_finger{k}_pad",

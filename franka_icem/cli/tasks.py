@@ -1,0 +1,88 @@
+"""``franka-icem tasks`` and ``franka-icem show``: the task suite and pictures of its scenes."""
+
+from __future__ import annotations
+
+import os
+
+os.environ.setdefault("MUJOCO_GL", "egl")  # offscreen rendering without a display; before mujoco
+
+import json
+from pathlib import Path
+from typing import TYPE_CHECKING, Annotated
+
+import typer
+from rich.table import Table
+
+from franka_icem.cli._app import app, console, handle_errors
+from franka_icem.errors import ConfigError
+
+if TYPE_CHECKING:
+    from franka_icem.twin.config import TwinConfig
+
+
+def resolve_twin(task: str | None, twin: Path | None) -> TwinConfig:
+    """The twin description for ``--task`` / ``--twin``: the user's file or the task's default.
+
+    Raises:
+        ConfigError: if neither is given, or the file is for another task.
+    """
+    from franka_icem.twin.config import default_twin, load_twin
+
+    if twin is not None:
+        cfg = load_twin(twin)
+        if task is not None and task != cfg.task:
+            raise ConfigError(f"--task {task!r} does not match the twin file {str(twin)!r}, which is for "
+                              f"task {cfg.task!r}")
+        return cfg
+    if task is None:
+        raise ConfigError("give --task (and optionally --twin FILE)")
+    return default_twin(task)
+
+
+@app.command("tasks")
+@handle_errors
+def tasks_command(
+    as_json: Annotated[bool, typer.Option("--json", help="Print the task list as JSON.")] = False,
+) -> None:
+    """List the tasks with a one-line description and their defaults."""
+    from franka_icem.tasks import TASK_NAMES, get_task
+
+    rows = [get_task(name).summary() for name in TASK_NAMES]
+    if as_json:
+        console.print_json(json.dumps(rows))
+        return
+    table = Table(title="franka-icem tasks (default twins in scenes/<task>.toml)")
+    for col in ("task", "description", "objects", "steps", "success", "rewards"):
+        table.add_column(col)
+    for r in rows:
+        success = f"{r['success_threshold']:g} m" + (", at rest + released" if r["requires_rest"] else "")
+        table.add_row(r["name"], r["description"], str(r["objects"]), str(r["episode_length"]), success,
+                      ", ".join(r["reward_kinds"]))
+    console.print(table)
+    console.print("Control: 25 Hz (20 x 2 ms physics steps); action [-1, 1]^4 = TCP motion "
+                  "(0.05 m per step at full scale) + gripper (> 0 opens).")
+
+
+@app.command("show")
+@handle_errors
+def show_command(
+    output: Annotated[Path, typer.Option("-o", "--output", help="PNG file to write.")],
+    task: Annotated[str | None, typer.Option("--task", help="Task name (see `franka-icem tasks`).")] = None,
+    twin: Annotated[Path | None, typer.Option(
+        "--twin", help="Twin description (TOML); default scenes/<task>.toml.")] = None,
+    fr3: Annotated[bool, typer.Option(
+        "--fr3", help="Render the FR3 scene (7-DoF arm at home) instead of the twin.")] = False,
+    seed: Annotated[int, typer.Option("--seed", help="Episode seed: object starts and goals.")] = 0,
+    camera: Annotated[str, typer.Option("--camera", help="Camera: overview or top.")] = "overview",
+    width: Annotated[int, typer.Option("--width", help="Image width in pixels.")] = 960,
+    height: Annotated[int, typer.Option("--height", help="Image height in pixels.")] = 720,
+) -> None:
+    """Render a task's scene offscreen, to check that the twin matches the real table."""
+    from franka_icem.twin.render import RenderConfig, render_scene, write_png
+
+    cfg = resolve_twin(task, twin)
+    rc = RenderConfig(seed=seed, fr3=fr3, camera=camera, width=width, height=height)
+    path = write_png(render_scene(cfg, rc), output)
+    source = cfg.source if cfg.source is not None else "(built in)"
+    console.print(f"{'FR3' if fr3 else 'twin'} scene of task [bold]{cfg.task}[/] from {source}, "
+                  f"seed {seed}, camera {camera}: wrote {path}")

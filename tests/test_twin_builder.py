@@ -1,0 +1,182 @@
+"""Scenes built from a twin description: they compile, step cleanly, share one environment."""
+
+from __future__ import annotations
+
+import importlib.util
+
+import mujoco
+import numpy as np
+import pytest
+from numpy.testing import assert_allclose
+
+from franka_icem.tasks import TASK_NAMES, get_task
+from franka_icem.twin.builder import (
+    CONTACT_HAND,
+    CONTACT_OBJECT,
+    CONTACT_STATIC,
+    add_environment,
+    build_fr3_scene_spec,
+    build_twin_spec,
+    compile_spec,
+    place_episode,
+)
+from franka_icem.twin.config import default_twin
+from franka_icem.twin.env import TwinEnv
+from franka_icem.twin.hand import HAND_TCP_OFFSET, placeholder_hand_spec
+
+HAVE_FR3 = importlib.util.find_spec("franka_icem.robot") is not None
+
+
+def _no_warnings(data: mujoco.MjData) -> list[str]:
+    return [mujoco.mjtWarning(i).name for i in range(len(data.warning)) if data.warning[i].number > 0]
+
+
+@pytest.mark.parametrize("name", TASK_NAMES)
+def test_twin_compiles_and_steps_without_warnings(name: str) -> None:
+    env = TwinEnv(default_twin(name))
+    rng = np.random.default_rng(0)
+    env.reset(0)
+    for _ in range(25):  # one second of random actions
+        env.step(rng.uniform(-1.0, 1.0, size=4))
+    assert _no_warnings(env.data) == []
+    assert np.all(np.isfinite(env.data.qpos))
+    assert env.model.opt.timestep == 0.002
+    assert env.model.nu == 4
+
+
+def test_tcp_is_the_slide_position_and_points_down() -> None:
+    env = TwinEnv(default_twin("stack"))
+    env.reset(3)
+    rng = np.random.default_rng(1)
+    for _ in range(10):
+        env.step(rng.uniform(-1.0, 1.0, size=4))
+        mujoco.mj_forward(env.model, env.data)  # xpos is from before the last step's integration
+        assert_allclose(env.data.site("tcp").xpos, env.tcp, atol=1e-12)
+    # the hand frame is rotated so that its z axis (the approach) points down, as the FR3 at home
+    assert_allclose(env.data.site("tcp").xmat.reshape(3, 3), np.diag([1.0, -1.0, -1.0]), atol=1e-12)
+    hand = env.data.body("fr3_hand")
+    assert_allclose(hand.xpos, env.tcp + np.array([0.0, 0.0, HAND_TCP_OFFSET]), atol=1e-12)
+
+
+def test_finger_width_is_the_gap_between_the_pads() -> None:
+    env = TwinEnv(default_twin("push"))
+    env.reset(0)
+    for width_action, expected in ((1.0, 0.08), (0.5, 0.04)):
+        for _ in range(10):
+            env.step(np.array([0.0, 0.0, 0.0, width_action]))
+        assert_allclose(env.finger_width, expected, atol=2e-4)
+        assert np.max(np.abs(env.data.qvel[env.finger_dof_idx])) < 1e-3  # settled, no chatter
+        m, d = env.model, env.data
+        mujoco.mj_forward(m, d)
+        pads = [d.geom(f"fr3_finger{k}_pad") for k in (1, 2)]
+        half_y = m.geom("fr3_finger1_pad").size[1]
+        gap = abs(pads[0].xpos[1] - pads[1].xpos[1]) - 2 * half_y
+        assert_allclose(gap, env.finger_width, atol=1e-9)
+
+
+def test_contact_filtering_and_goal_markers() -> None:
+    cfg = default_twin("shelf2")
+    env = TwinEnv(cfg)
+    m = env.model
+    def bits(name: str) -> tuple[int, int]:
+        g = m.geom(name)
+        return int(g.contype[0]), int(g.conaffinity[0])
+    assert bits("table") == CONTACT_STATIC and bits("shelf_layer1") == CONTACT_STATIC
+    assert bits("shelf_layer1_post2") == CONTACT_STATIC
+    assert bits("object0") == CONTACT_OBJECT and bits("object1") == CONTACT_OBJECT
+    assert bits("fr3_finger1_pad") == CONTACT_HAND
+    for k in range(2):  # goal markers: mocap bodies that carry only a (never colliding) site
+        body = m.body(f"goal{k}")
+        assert body.mocapid[0] >= 0
+        assert body.geomnum[0] == 0
+        assert m.site(f"goal{k}").bodyid[0] == body.id
+    # objects resting on the table touch only the table; closed fingers do not touch each other
+    env.reset(0)
+    for _ in range(5):
+        env.step(np.array([0.0, 0.0, 0.0, -1.0]))
+    pairs = {tuple(sorted((m.geom(c.geom1).name, m.geom(c.geom2).name)))
+             for c in env.data.contact[: env.data.ncon]}
+    assert pairs == {("object0", "table"), ("object1", "table")}
+
+
+def test_goal_markers_move_and_are_saved_in_the_state() -> None:
+    env = TwinEnv(default_twin("stack"))
+    ep = env.reset(5)
+    assert_allclose(env.data.mocap_pos, ep.goals, atol=0)
+    state = env.get_state()
+    env.set_goals(ep.goals + 0.1)
+    env.set_state(state)
+    assert_allclose(env.data.mocap_pos, ep.goals, atol=0)
+
+
+def _environment_geoms(model: mujoco.MjModel) -> dict[str, tuple[np.ndarray, ...]]:
+    """World-frame pose and size of every table, shelf and object geom, by name."""
+    data = mujoco.MjData(model)
+    mujoco.mj_forward(model, data)
+    out = {}
+    for i in range(model.ngeom):
+        name = model.geom(i).name
+        if name == "table" or name.startswith(("shelf_", "object")):
+            out[name] = (data.geom_xpos[i].copy(), data.geom_xmat[i].copy(), model.geom_size[i].copy(),
+                         model.geom_friction[i].copy(), np.array([model.geom_contype[i],
+                                                                  model.geom_conaffinity[i]]))
+    return out
+
+
+@pytest.mark.parametrize("name", ["stack3", "shelf2", "slide"])
+def test_twin_uses_exactly_the_shared_environment(name: str) -> None:
+    cfg = default_twin(name)
+    bare = mujoco.MjSpec()
+    add_environment(bare, cfg, n_goals=get_task(name).n_goals)
+    twin = _environment_geoms(compile_spec(build_twin_spec(cfg)))
+    env = _environment_geoms(compile_spec(bare))
+    assert twin.keys() == env.keys() and len(twin) >= 1 + cfg.n_objects
+    for key in twin:
+        for a, b in zip(twin[key], env[key], strict=True):
+            assert_allclose(a, b, atol=0)
+
+
+@pytest.mark.skipif(not HAVE_FR3, reason="needs our FR3 model (franka_icem.robot, branch model)")
+@pytest.mark.parametrize("name", TASK_NAMES)
+def test_fr3_scene_has_identical_table_objects_and_shelf(name: str) -> None:
+    cfg = default_twin(name)
+    twin_model = compile_spec(build_twin_spec(cfg))
+    fr3_model = compile_spec(build_fr3_scene_spec(cfg))
+    twin = _environment_geoms(twin_model)
+    fr3 = _environment_geoms(fr3_model)
+    assert twin.keys() == fr3.keys()
+    for key in twin:
+        for a, b in zip(twin[key], fr3[key], strict=True):
+            assert_allclose(a, b, atol=1e-12)
+    # the same episode lands identically in both scenes, and the FR3 scene steps cleanly
+    ep = get_task(name).sample_episode(np.random.default_rng(0), cfg, seed=0)
+    data = mujoco.MjData(fr3_model)
+    if fr3_model.nkey:
+        mujoco.mj_resetDataKeyframe(fr3_model, data, fr3_model.key("home").id)
+    place_episode(fr3_model, data, ep)
+    mujoco.mj_forward(fr3_model, data)
+    for i in range(ep.n_objects):
+        assert_allclose(data.body(f"object{i}").xpos, ep.object_start[i, :3], atol=1e-12)
+    for _ in range(500):
+        mujoco.mj_step(fr3_model, data)
+    assert _no_warnings(data) == []
+
+
+def test_fr3_scene_without_model_raises_model_error() -> None:
+    if HAVE_FR3:
+        pytest.skip("the FR3 model is available")
+    from franka_icem.errors import ModelError
+
+    with pytest.raises(ModelError, match="FR3 model is not available"):
+        build_fr3_scene_spec(default_twin("stack"))
+
+
+def test_placeholder_hand_has_the_standalone_hand_interface() -> None:
+    model = placeholder_hand_spec().compile()
+    for name in ("fr3_finger_joint1", "fr3_finger_joint2"):
+        assert model.joint(name).range.tolist() == [0.0, 0.04]
+    assert model.actuator("fr3_gripper").ctrlrange.tolist() == [0.0, 0.08]
+    data = mujoco.MjData(model)
+    mujoco.mj_forward(model, data)
+    assert_allclose(data.site("tcp").xpos, [0.0, 0.0, HAND_TCP_OFFSET], atol=1e-12)
+    assert model.body("fr3_hand").id == 1
