@@ -44,7 +44,7 @@
     <inertial>
       <origin xyz="4.128e-07 -0.0181251324 -0.038603597" rpy="0 0 0" />
       <mass value="2.9274653454" />
-      <inertia ixx="0.0239273164851" ixy="1.33179034557e-05" ixz="-0.000114047749186" iyy="0.0224821613276" iyz="-0.00199503206282" izz="0.00635009825853" />
+      <inertia ixx="0.0239273164851079" ixy="1.33179034557141e-05" ixz="-0.000114047749186167" iyy="0.0224821613275756" iyz="-0.00199503206282401" izz="0.00635009825853002" />
     </inertial>
     <visual>
       <origin xyz="0 0 -0.1265" rpy="0 0 0" />
@@ -54,16 +54,16 @@
       <material name="fr3_white" />
     </visual>
     <visual>
-      <origin xyz="0 -0.0655 0" rpy="1.57079632679 0 0" />
+      <origin xyz="0 -0.0655 0" rpy="1.5707963267949 0 0" />
       <geometry>
         <cylinder radius="0.057" length="0.131" />
       </geometry>
       <material name="fr3_dark" />
     </visual>
     <visual>
-      <origin xyz="0.003 -0.0225 -0.0865" rpy="0.275805898589 -0.036293717933 -0.00503752342339" />
+      <origin xyz="0.003 -0.0225 -0.0865" rpy="0.275805898588522 -0.0362937179330288 -0.00503752342339063" />
       <geometry>
-        <cylinder radius="0.064" length="0.165354165354" />
+        <cylinder radius="0.064" length="0.165354165354248" />
       </geometry>
       <material name="fr3_white" />
     </visual>
@@ -88,15 +88,15 @@
       </geometry>
     </collision>
     <collision name="fr3_link1_collision1">
-      <origin xyz="0 -0.0655 0" rpy="1.57079632679 0 0" />
+      <origin xyz="0 -0.0655 0" rpy="1.5707963267949 0 0" />
       <geometry>
         <cylinder radius="0.057" length="0.131" />
       </geometry>
     </collision>
     <collision name="fr3_link1_collision2">
-      <origin xyz="0.003 -0.0225 -0.0865" rpy="0.275805898589 -0.036293717933 -0.00503752342339" />
+      <origin xyz="0.003 -0.0225 -0.0865" rpy="0.275805898588522 -0.0362937179330288 -0.00503752342339063" />
       <geometry>
-        <cylinder radius="0.064" length="0.165354165354" />
+        <cylinder radius="0.064" length="0.165354165354248" />
       </geometry>
     </collision>
     <collision name="fr3_link1_collision3">
@@ -124,7 +124,7 @@
     <inertial>
       <origin xyz="0.0031828864 -0.0743221644 0.0088146084" rpy="0 0 0" />
       <mass value="2.9355370338" />
-      <inertia ixx="0.0419389462576" ixy="0.000202573315211" ixz="0.00407778422718" iyy="0.0251451488501" iyz="-0.00422521580066" izz="0.0617021447289" />
+      <inertia ixx="0.0419389462576094" ixy="0.000202573315210906" ixz="0.00407778422717992" iyy="0.0251451488501472" iyz="-0.00422521580065702" izz="0.0617021447288884" />
     </inertial>
     <visual>
       <origin xyz="0 0 0.0655" rpy="0 0 0" />
@@ -134,16 +134,16 @@
       <material name="fr3_dark" />
     </visual>
     <visual>
-      <origin xyz="0 -0.0975 0" rpy="1.57079632679 0 0" />
+      <origin xyz="0 -0.0975 0" rpy="1.5707963267949 0 0" />
       <geometry>
         <cylinder radius="0.058" length="0.195" />
       </geometry>
       <material name="fr3_white" />
     </visual>
     <visual>
-      <origin xyz="0.0015 -0.062 0.041" rpy="-1.39408747072 -0.0175772534028 0.0147166218197" />
+      <origin xyz="0.0015 -0.062 0.041" rpy="-1.39408747072486 -0.0175772534028403 0.0147166218196812" />
       <geometry>
-        <cylinder radius="0.062" length="0.0568946394663" />
+        <cylinder radius="0.062" length="0.0568946394662977" />
       </geometry>
       <material name="fr3_white" />
     </visual>
@@ -168,15 +168,15 @@
       </geometry>
     </collision>
     <collision name="fr3_link2_collision1">
-      <origin xyz="0 -0.0975 0" rpy="1.57079632679 0 0" />
+      <origin xyz="0 -0.0975 0" rpy="1.5707963267949 0 0" />
       <geometry>
         <cylinder radius="0.058" length="0.195" />
       </geometry>
     </collision>
     <collision name="fr3_link2_collision2">
-      <origin xyz="0.0015 -0.062 0.041" rpy="-1.39408747072 -0.0175772534028 0.0147166218197" />
+      <origin xyz="0.0015 -0.062 0.041" rpy="-1.39408747072486 -0.0175772534028403 0.0147166218196812" />
       <geometry>
-        <cylinder radius="0.062" length="0.0568946394663" />
+        <cylinder radius="0.062" length="0.0568946394662977" />
       </geometry>
     </collision>
     <collision name="fr3_link2_collision3">
@@ -195,7 +195,7 @@
   <joint name="fr3_joint2" type="revolute">
     <parent link="fr3_link1" />
     <child link="fr3_link2" />
-    <origin xyz="0 0 0" rpy="-1.57079632679 0 0" />
+    <origin xyz="0 0 0" rpy="-1.5707963267949 0 0" />
     <axis xyz="0 0 1" />
     <limit lower="-1.7837" upper="1.7837" effort="87" velocity="2.62" />
     <dynamics damping="0.1" friction="0" />
@@ -204,7 +204,7 @@
     <inertial>
       <origin xyz="0.0407015686 -0.0048200565 -0.0289730823" rpy="0 0 0" />
       <mass value="2.2449013699" />
-      <inertia ixx="0.0241014254724" ixy="0.00240469455904" ixz="-0.00285626927011" iyy="0.0197405326671" iyz="-0.00210421268389" izz="0.0190444944822" />
+      <inertia ixx="0.0241014254724089" ixy="0.00240469455904211" ixz="-0.00285626927011431" iyy="0.0197405326670818" iyz="-0.00210421268389187" izz="0.0190444944822448" />
     </inertial>
     <visual>
       <origin xyz="0 0 -0.0695" rpy="0 0 0" />
@@ -214,16 +214,16 @@
       <material name="fr3_white" />
     </visual>
     <visual>
-      <origin xyz="0.0825 0.0565 0" rpy="-1.57079632679 0 0" />
+      <origin xyz="0.0825 0.0565 0" rpy="-1.5707963267949 0 0" />
       <geometry>
         <cylinder radius="0.058" length="0.113" />
       </geometry>
       <material name="fr3_dark" />
     </visual>
     <visual>
-      <origin xyz="0.0525 0.0265 -0.0325" rpy="1.2490457724 1.52218422982 1.20327909884" />
+      <origin xyz="0.0525 0.0265 -0.0325" rpy="1.24904577239825 1.52218422981619 1.20327909883669" />
       <geometry>
-        <cylinder radius="0.059" length="0.0650768776141" />
+        <cylinder radius="0.059" length="0.0650768776140958" />
       </geometry>
       <material name="fr3_white" />
     </visual>
@@ -248,15 +248,15 @@
       </geometry>
     </collision>
     <collision name="fr3_link3_collision1">
-      <origin xyz="0.0825 0.0565 0" rpy="-1.57079632679 0 0" />
+      <origin xyz="0.0825 0.0565 0" rpy="-1.5707963267949 0 0" />
       <geometry>
         <cylinder radius="0.058" length="0.113" />
       </geometry>
     </collision>
     <collision name="fr3_link3_collision2">
-      <origin xyz="0.0525 0.0265 -0.0325" rpy="1.2490457724 1.52218422982 1.20327909884" />
+      <origin xyz="0.0525 0.0265 -0.0325" rpy="1.24904577239825 1.52218422981619 1.20327909883669" />
       <geometry>
-        <cylinder radius="0.059" length="0.0650768776141" />
+        <cylinder radius="0.059" length="0.0650768776140958" />
       </geometry>
     </collision>
     <collision name="fr3_link3_collision3">
@@ -275,7 +275,7 @@
   <joint name="fr3_joint3" type="revolute">
     <parent link="fr3_link2" />
     <child link="fr3_link3" />
-    <origin xyz="0 -0.316 0" rpy="1.57079632679 0 0" />
+    <origin xyz="0 -0.316 0" rpy="1.5707963267949 0 0" />
     <axis xyz="0 0 1" />
     <limit lower="-2.9007" upper="2.9007" effort="87" velocity="2.62" />
     <dynamics damping="0.1" friction="0" />
@@ -284,7 +284,7 @@
     <inertial>
       <origin xyz="-0.0459100965 0.063049296 -0.0085187868" rpy="0 0 0" />
       <mass value="2.6155955791" />
-      <inertia ixx="0.0345299832191" ixy="0.0132255226598" ixz="0.0101514299848" iyy="0.028881621933" iyz="-0.00097628338707" izz="0.0412547117115" />
+      <inertia ixx="0.034529983219132" ixy="0.0132255226598281" ixz="0.0101514299848411" iyy="0.0288816219330491" iyz="-0.000976283387070455" izz="0.0412547117114664" />
     </inertial>
     <visual>
       <origin xyz="0 0 0.0555" rpy="0 0 0" />
@@ -294,16 +294,16 @@
       <material name="fr3_dark" />
     </visual>
     <visual>
-      <origin xyz="-0.0825 0.0625 0" rpy="-1.57079632679 0 0" />
+      <origin xyz="-0.0825 0.0625 0" rpy="-1.5707963267949 0 0" />
       <geometry>
         <cylinder radius="0.058" length="0.125" />
       </geometry>
       <material name="fr3_white" />
     </visual>
     <visual>
-      <origin xyz="-0.0375 0.0355 0.029" rpy="0.185347949996 0.152383240551 0.0141897596082" />
+      <origin xyz="-0.0375 0.0355 0.029" rpy="0.185347949995695 0.152383240551079 0.0141897596082041" />
       <geometry>
-        <cylinder radius="0.047" length="0.032939338184" />
+        <cylinder radius="0.047" length="0.0329393381840012" />
       </geometry>
       <material name="fr3_white" />
     </visual>
@@ -328,15 +328,15 @@
       </geometry>
     </collision>
     <collision name="fr3_link4_collision1">
-      <origin xyz="-0.0825 0.0625 0" rpy="-1.57079632679 0 0" />
+      <origin xyz="-0.0825 0.0625 0" rpy="-1.5707963267949 0 0" />
       <geometry>
         <cylinder radius="0.058" length="0.125" />
       </geometry>
     </collision>
     <collision name="fr3_link4_collision2">
-      <origin xyz="-0.0375 0.0355 0.029" rpy="0.185347949996 0.152383240551 0.0141897596082" />
+      <origin xyz="-0.0375 0.0355 0.029" rpy="0.185347949995695 0.152383240551079 0.0141897596082041" />
       <geometry>
-        <cylinder radius="0.047" length="0.032939338184" />
+        <cylinder radius="0.047" length="0.0329393381840012" />
       </geometry>
     </collision>
     <collision name="fr3_link4_collision3">
@@ -355,7 +355,7 @@
   <joint name="fr3_joint4" type="revolute">
     <parent link="fr3_link3" />
     <child link="fr3_link4" />
-    <origin xyz="0.0825 0 0" rpy="1.57079632679 0 0" />
+    <origin xyz="0.0825 0 0" rpy="1.5707963267949 0 0" />
     <axis xyz="0 0 1" />
     <limit lower="-3.0421" upper="-0.1518" effort="87" velocity="2.62" />
     <dynamics damping="0.1" friction="0" />
@@ -364,7 +364,7 @@
     <inertial>
       <origin xyz="-0.0016039605 0.0292536262 -0.097296599" rpy="0 0 0" />
       <mass value="2.3271207594" />
-      <inertia ixx="0.0516102784637" ixy="-0.00571517338778" ixz="-0.00356731676259" iyy="0.0478772971337" iyz="0.0106739851085" izz="0.0164236255794" />
+      <inertia ixx="0.0516102784636629" ixy="-0.00571517338778347" ixz="-0.00356731676258721" iyy="0.0478772971337148" iyz="0.010673985108536" izz="0.0164236255793573" />
     </inertial>
     <visual>
       <origin xyz="0 0 -0.215" rpy="0 0 0" />
@@ -374,16 +374,16 @@
       <material name="fr3_white" />
     </visual>
     <visual>
-      <origin xyz="0 0.075 0" rpy="-1.57079632679 0 0" />
+      <origin xyz="0 0.075 0" rpy="-1.5707963267949 0 0" />
       <geometry>
         <cylinder radius="0.052" length="0.116" />
       </geometry>
       <material name="fr3_dark" />
     </visual>
     <visual>
-      <origin xyz="0.00075 0.06525 -0.1225" rpy="-0.285735419396 -0.00559987117974 0.000805530902467" />
+      <origin xyz="0.00075 0.06525 -0.1225" rpy="-0.285735419395594 -0.00559987117973982 0.000805530902467031" />
       <geometry>
-        <cylinder radius="0.051" length="0.267864704655" />
+        <cylinder radius="0.051" length="0.267864704655167" />
       </geometry>
       <material name="fr3_white" />
     </visual>
@@ -408,15 +408,15 @@
       </geometry>
     </collision>
     <collision name="fr3_link5_collision1">
-      <origin xyz="0 0.075 0" rpy="-1.57079632679 0 0" />
+      <origin xyz="0 0.075 0" rpy="-1.5707963267949 0 0" />
       <geometry>
         <cylinder radius="0.052" length="0.116" />
       </geometry>
     </collision>
     <collision name="fr3_link5_collision2">
-      <origin xyz="0.00075 0.06525 -0.1225" rpy="-0.285735419396 -0.00559987117974 0.000805530902467" />
+      <origin xyz="0.00075 0.06525 -0.1225" rpy="-0.285735419395594 -0.00559987117973982 0.000805530902467031" />
       <geometry>
-        <cylinder radius="0.051" length="0.267864704655" />
+        <cylinder radius="0.051" length="0.267864704655167" />
       </geometry>
     </collision>
     <collision name="fr3_link5_collision3">
@@ -435,7 +435,7 @@
   <joint name="fr3_joint5" type="revolute">
     <parent link="fr3_link4" />
     <child link="fr3_link5" />
-    <origin xyz="-0.0825 0.384 0" rpy="-1.57079632679 0 0" />
+    <origin xyz="-0.0825 0.384 0" rpy="-1.5707963267949 0 0" />
     <axis xyz="0 0 1" />
     <limit lower="-2.8065" upper="2.8065" effort="12" velocity="5.26" />
     <dynamics damping="0.1" friction="0" />
@@ -444,7 +444,7 @@
     <inertial>
       <origin xyz="0.0597131221 -0.0410294666 -0.0101692726" rpy="0 0 0" />
       <mass value="1.8170376524" />
-      <inertia ixx="0.00541233359438" ixy="0.00619345636029" ixz="0.00142192893061" iyy="0.0140583295455" iyz="-0.00131407537411" izz="0.0160808179242" />
+      <inertia ixx="0.00541233359438345" ixy="0.00619345636028583" ixz="0.00142192893061177" iyy="0.01405832954551" iyz="-0.001314075374112" izz="0.0160808179242126" />
     </inertial>
     <visual>
       <origin xyz="0 0 0.0195" rpy="0 0 0" />
@@ -454,16 +454,16 @@
       <material name="fr3_dark" />
     </visual>
     <visual>
-      <origin xyz="0.088 0.015 0" rpy="-1.57079632679 0 0" />
+      <origin xyz="0.088 0.015 0" rpy="-1.5707963267949 0 0" />
       <geometry>
         <cylinder radius="0.048" length="0.134" />
       </geometry>
       <material name="fr3_white" />
     </visual>
     <visual>
-      <origin xyz="0.034 0.002 0.01375" rpy="-1.77333763883 0.0698546219587 -0.085639965143" />
+      <origin xyz="0.034 0.002 0.01375" rpy="-1.7733376388252 0.0698546219586743 -0.085639965142979" />
       <geometry>
-        <cylinder radius="0.044" length="0.0573083763511" />
+        <cylinder radius="0.044" length="0.0573083763511059" />
       </geometry>
       <material name="fr3_white" />
     </visual>
@@ -488,15 +488,15 @@
       </geometry>
     </collision>
     <collision name="fr3_link6_collision1">
-      <origin xyz="0.088 0.015 0" rpy="-1.57079632679 0 0" />
+      <origin xyz="0.088 0.015 0" rpy="-1.5707963267949 0 0" />
       <geometry>
         <cylinder radius="0.048" length="0.134" />
       </geometry>
     </collision>
     <collision name="fr3_link6_collision2">
-      <origin xyz="0.034 0.002 0.01375" rpy="-1.77333763883 0.0698546219587 -0.085639965143" />
+      <origin xyz="0.034 0.002 0.01375" rpy="-1.7733376388252 0.0698546219586743 -0.085639965142979" />
       <geometry>
-        <cylinder radius="0.044" length="0.0573083763511" />
+        <cylinder radius="0.044" length="0.0573083763511059" />
       </geometry>
     </collision>
     <collision name="fr3_link6_collision3">
@@ -515,7 +515,7 @@
   <joint name="fr3_joint6" type="revolute">
     <parent link="fr3_link5" />
     <child link="fr3_link6" />
-    <origin xyz="0 0 0" rpy="1.57079632679 0 0" />
+    <origin xyz="0 0 0" rpy="1.5707963267949 0 0" />
     <axis xyz="0 0 1" />
     <limit lower="0.5445" upper="4.5169" effort="12" velocity="4.18" />
     <dynamics damping="0.1" friction="0" />
@@ -524,7 +524,7 @@
     <inertial>
       <origin xyz="0.0045225817 0.0086261921 -0.0161633251" rpy="0 0 0" />
       <mass value="0.6271432862" />
-      <inertia ixx="0.000210923891501" ixy="-2.43329911446e-05" ixz="4.56448039378e-05" iyy="0.000177185680024" iyz="8.74407022323e-05" izz="5.99319059966e-05" />
+      <inertia ixx="0.000210923891501047" ixy="-2.43329911446193e-05" ixz="4.56448039377898e-05" iyy="0.000177185680024115" iyz="8.74407022322644e-05" izz="5.99319059965997e-05" />
     </inertial>
     <visual>
       <origin xyz="0 0 0.0775" rpy="0 0 0" />
@@ -534,9 +534,9 @@
       <material name="fr3_dark" />
     </visual>
     <visual>
-      <origin xyz="0.044 0.044 0.079" rpy="-1.57079632679 -0.785398163397 0.785398163397" />
+      <origin xyz="0.044 0.044 0.079" rpy="-1.5707963267949 -0.785398163397448 0.785398163397448" />
       <geometry>
-        <cylinder radius="0.029" length="0.0395979797464" />
+        <cylinder radius="0.029" length="0.0395979797464467" />
       </geometry>
       <material name="fr3_white" />
     </visual>
@@ -561,9 +561,9 @@
       </geometry>
     </collision>
     <collision name="fr3_link7_collision1">
-      <origin xyz="0.044 0.044 0.079" rpy="-1.57079632679 -0.785398163397 0.785398163397" />
+      <origin xyz="0.044 0.044 0.079" rpy="-1.5707963267949 -0.785398163397448 0.785398163397448" />
       <geometry>
-        <cylinder radius="0.029" length="0.0395979797464" />
+        <cylinder radius="0.029" length="0.0395979797464467" />
       </geometry>
     </collision>
     <collision name="fr3_link7_collision2">
@@ -582,7 +582,7 @@
   <joint name="fr3_joint7" type="revolute">
     <parent link="fr3_link6" />
     <child link="fr3_link7" />
-    <origin xyz="0.088 0 0" rpy="1.57079632679 0 0" />
+    <origin xyz="0.088 0 0" rpy="1.5707963267949 0 0" />
     <axis xyz="0 0 1" />
     <limit lower="-3.0159" upper="3.0159" effort="12" velocity="5.26" />
     <dynamics damping="0.1" friction="0" />
@@ -616,7 +616,7 @@
   <joint name="fr3_hand_joint" type="fixed">
     <parent link="fr3_link8" />
     <child link="fr3_hand" />
-    <origin xyz="0 0 0" rpy="0 0 -0.785398163397" />
+    <origin xyz="0 0 0" rpy="0 0 -0.785398163397448" />
   </joint>
   <link name="fr3_tcp" />
   <joint name="fr3_hand_tcp_joint" type="fixed">
@@ -701,7 +701,7 @@
   <joint name="fr3_finger_joint2" type="prismatic">
     <parent link="fr3_hand" />
     <child link="fr3_rightfinger" />
-    <origin xyz="0 0 0.0584" rpy="0 0 3.14159265359" />
+    <origin xyz="0 0 0.0584" rpy="0 0 3.14159265358979" />
     <axis xyz="0 1 0" />
     <limit lower="0" upper="0.04" effort="70" velocity="0.05" />
     <dynamics damping="1400" friction="0" />

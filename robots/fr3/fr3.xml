@@ -23,7 +23,7 @@
       <geom name="fr3_link0_collision0" class="collision" type="cylinder" fromto="-0.02 0 0 -0.02 0 0.141" size="0.109" />
       <geom name="fr3_link0_collision1" class="collision" type="box" pos="-0.122 0 0.0505" size="0.032 0.076 0.0505" />
       <body name="fr3_link1" pos="0 0 0.333" gravcomp="1">
-        <inertial pos="4.128e-07 -0.0181251324 -0.038603597" mass="2.9274653454" fullinertia="0.0239273164851 0.0224821613276 0.00635009825853 1.33179034557e-05 -0.000114047749186 -0.00199503206282" />
+        <inertial pos="4.128e-07 -0.0181251324 -0.038603597" mass="2.9274653454" fullinertia="0.0239273164851079 0.0224821613275756 0.00635009825853002 1.33179034557141e-05 -0.000114047749186167 -0.00199503206282401" />
         <joint name="fr3_joint1" axis="0 0 1" range="-2.7437 2.7437" armature="0.1" damping="0.1" actuatorfrcrange="-87 87" actuatorgravcomp="true" />
         <geom class="visual" type="cylinder" fromto="0 0 -0.193 0 0 -0.06" size="0.057" />
         <geom class="visual" type="cylinder" fromto="0 0 0 0 -0.131 0" size="0.057" material="fr3_dark" />
@@ -31,8 +31,8 @@
         <geom name="fr3_link1_collision0" class="collision" type="cylinder" fromto="0 0 -0.193 0 0 -0.06" size="0.057" />
         <geom name="fr3_link1_collision1" class="collision" type="cylinder" fromto="0 0 0 0 -0.131 0" size="0.057" />
         <geom name="fr3_link1_collision2" class="collision" type="capsule" fromto="0.006 0 -0.166 0 -0.045 -0.007" size="0.064" />
-        <body name="fr3_link2" quat="0.707106781187 -0.707106781187 0 0" gravcomp="1">
-          <inertial pos="0.0031828864 -0.0743221644 0.0088146084" mass="2.9355370338" fullinertia="0.0419389462576 0.0251451488501 0.0617021447289 0.000202573315211 0.00407778422718 -0.00422521580066" />
+        <body name="fr3_link2" quat="0.707106781186548 -0.707106781186547 0 0" gravcomp="1">
+          <inertial pos="0.0031828864 -0.0743221644 0.0088146084" mass="2.9355370338" fullinertia="0.0419389462576094 0.0251451488501472 0.0617021447288884 0.000202573315210906 0.00407778422717992 -0.00422521580065702" />
           <joint name="fr3_joint2" axis="0 0 1" range="-1.7837 1.7837" armature="0.1" damping="0.1" actuatorfrcrange="-87 87" actuatorgravcomp="true" />
           <geom class="visual" type="cylinder" fromto="0 0 0 0 0 0.131" size="0.058" material="fr3_dark" />
           <geom class="visual" type="cylinder" fromto="0 0 0 0 -0.195 0" size="0.058" />
@@ -40,8 +40,8 @@
           <geom name="fr3_link2_collision0" class="collision" type="cylinder" fromto="0 0 0 0 0 0.131" size="0.058" />
           <geom name="fr3_link2_collision1" class="collision" type="cylinder" fromto="0 0 0 0 -0.195 0" size="0.058" />
           <geom name="fr3_link2_collision2" class="collision" type="capsule" fromto="0.002 -0.09 0.036 0.001 -0.034 0.046" size="0.062" />
-          <body name="fr3_link3" pos="0 -0.316 0" quat="0.707106781187 0.707106781187 0 0" gravcomp="1">
-            <inertial pos="0.0407015686 -0.0048200565 -0.0289730823" mass="2.2449013699" fullinertia="0.0241014254724 0.0197405326671 0.0190444944822 0.00240469455904 -0.00285626927011 -0.00210421268389" />
+          <body name="fr3_link3" pos="0 -0.316 0" quat="0.707106781186548 0.707106781186547 0 0" gravcomp="1">
+            <inertial pos="0.0407015686 -0.0048200565 -0.0289730823" mass="2.2449013699" fullinertia="0.0241014254724089 0.0197405326670818 0.0190444944822448 0.00240469455904211 -0.00285626927011431 -0.00210421268389187" />
             <joint name="fr3_joint3" axis="0 0 1" range="-2.9007 2.9007" armature="0.1" damping="0.1" actuatorfrcrange="-87 87" actuatorgravcomp="true" />
             <geom class="visual" type="cylinder" fromto="0 0 -0.124 0 0 -0.015" size="0.058" />
             <geom class="visual" type="cylinder" fromto="0.0825 0 0 0.0825 0.113 0" size="0.058" material="fr3_dark" />
@@ -49,8 +49,8 @@
             <geom name="fr3_link3_collision0" class="collision" type="cylinder" fromto="0 0 -0.124 0 0 -0.015" size="0.058" />
             <geom name="fr3_link3_collision1" class="collision" type="cylinder" fromto="0.0825 0 0 0.0825 0.113 0" size="0.058" />
             <geom name="fr3_link3_collision2" class="collision" type="capsule" fromto="0.02 0.028 -0.033 0.085 0.025 -0.032" size="0.059" />
-            <body name="fr3_link4" pos="0.0825 0 0" quat="0.707106781187 0.707106781187 0 0" gravcomp="1">
-              <inertial pos="-0.0459100965 0.063049296 -0.0085187868" mass="2.6155955791" fullinertia="0.0345299832191 0.028881621933 0.0412547117115 0.0132255226598 0.0101514299848 -0.00097628338707" />
+            <body name="fr3_link4" pos="0.0825 0 0" quat="0.707106781186548 0.707106781186547 0 0" gravcomp="1">
+              <inertial pos="-0.0459100965 0.063049296 -0.0085187868" mass="2.6155955791" fullinertia="0.034529983219132 0.0288816219330491 0.0412547117114664 0.0132255226598281 0.0101514299848411 -0.000976283387070455" />
               <joint name="fr3_joint4" axis="0 0 1" range="-3.0421 -0.1518" armature="0.1" damping="0.1" actuatorfrcrange="-87 87" actuatorgravcomp="true" />
               <geom class="visual" type="cylinder" fromto="0 0 0 0 0 0.111" size="0.058" material="fr3_dark" />
               <geom class="visual" type="cylinder" fromto="-0.0825 0 0 -0.0825 0.125 0" size="0.058" />
@@ -58,8 +58,8 @@
               <geom name="fr3_link4_collision0" class="collision" type="cylinder" fromto="0 0 0 0 0 0.111" size="0.058" />
               <geom name="fr3_link4_collision1" class="collision" type="cylinder" fromto="-0.0825 0 0 -0.0825 0.125 0" size="0.058" />
               <geom name="fr3_link4_collision2" class="collision" type="capsule" fromto="-0.04 0.0385 0.013 -0.035 0.0325 0.045" size="0.047" />
-              <body name="fr3_link5" pos="-0.0825 0.384 0" quat="0.707106781187 -0.707106781187 0 0" gravcomp="1">
-                <inertial pos="-0.0016039605 0.0292536262 -0.097296599" mass="2.3271207594" fullinertia="0.0516102784637 0.0478772971337 0.0164236255794 -0.00571517338778 -0.00356731676259 0.0106739851085" />
+              <body name="fr3_link5" pos="-0.0825 0.384 0" quat="0.707106781186548 -0.707106781186547 0 0" gravcomp="1">
+                <inertial pos="-0.0016039605 0.0292536262 -0.097296599" mass="2.3271207594" fullinertia="0.0516102784636629 0.0478772971337148 0.0164236255793573 -0.00571517338778347 -0.00356731676258721 0.010673985108536" />
                 <joint name="fr3_joint5" axis="0 0 1" range="-2.8065 2.8065" armature="0.05" damping="0.1" actuatorfrcrange="-12 12" actuatorgravcomp="true" />
                 <geom class="visual" type="cylinder" fromto="0 0 -0.26 0 0 -0.17" size="0.057" />
                 <geom class="visual" type="cylinder" fromto="0 0.017 0 0 0.133 0" size="0.052" material="fr3_dark" />
@@ -67,8 +67,8 @@
                 <geom name="fr3_link5_collision0" class="collision" type="cylinder" fromto="0 0 -0.26 0 0 -0.17" size="0.057" />
                 <geom name="fr3_link5_collision1" class="collision" type="cylinder" fromto="0 0.017 0 0 0.133 0" size="0.052" />
                 <geom name="fr3_link5_collision2" class="collision" type="capsule" fromto="0.0015 0.0275 -0.251 0 0.103 0.006" size="0.051" />
-                <body name="fr3_link6" quat="0.707106781187 0.707106781187 0 0" gravcomp="1">
-                  <inertial pos="0.0597131221 -0.0410294666 -0.0101692726" mass="1.8170376524" fullinertia="0.00541233359438 0.0140583295455 0.0160808179242 0.00619345636029 0.00142192893061 -0.00131407537411" />
+                <body name="fr3_link6" quat="0.707106781186548 0.707106781186547 0 0" gravcomp="1">
+                  <inertial pos="0.0597131221 -0.0410294666 -0.0101692726" mass="1.8170376524" fullinertia="0.00541233359438345 0.01405832954551 0.0160808179242126 0.00619345636028583 0.00142192893061177 -0.001314075374112" />
                   <joint name="fr3_joint6" axis="0 0 1" range="0.5445 4.5169" armature="0.05" damping="0.1" actuatorfrcrange="-12 12" actuatorgravcomp="true" />
                   <geom class="visual" type="cylinder" fromto="0 0 -0.017 0 0 0.056" size="0.051" material="fr3_dark" />
                   <geom class="visual" type="cylinder" fromto="0.088 -0.052 0 0.088 0.082 0" size="0.048" />
@@ -76,15 +76,15 @@
                   <geom name="fr3_link6_collision0" class="collision" type="cylinder" fromto="0 0 -0.017 0 0 0.056" size="0.051" />
                   <geom name="fr3_link6_collision1" class="collision" type="cylinder" fromto="0.088 -0.052 0 0.088 0.082 0" size="0.048" />
                   <geom name="fr3_link6_collision2" class="collision" type="capsule" fromto="0.032 -0.026 0.0195 0.036 0.03 0.008" size="0.044" />
-                  <body name="fr3_link7" pos="0.088 0 0" quat="0.707106781187 0.707106781187 0 0" gravcomp="1">
-                    <inertial pos="0.0045225817 0.0086261921 -0.0161633251" mass="0.6271432862" fullinertia="0.000210923891501 0.000177185680024 5.99319059966e-05 -2.43329911446e-05 4.56448039378e-05 8.74407022323e-05" />
+                  <body name="fr3_link7" pos="0.088 0 0" quat="0.707106781186548 0.707106781186547 0 0" gravcomp="1">
+                    <inertial pos="0.0045225817 0.0086261921 -0.0161633251" mass="0.6271432862" fullinertia="0.000210923891501047 0.000177185680024115 5.99319059965997e-05 -2.43329911446193e-05 4.56448039377898e-05 8.74407022322644e-05" />
                     <joint name="fr3_joint7" axis="0 0 1" range="-3.0159 3.0159" armature="0.05" damping="0.1" actuatorfrcrange="-12 12" actuatorgravcomp="true" />
                     <geom class="visual" type="cylinder" fromto="0 0 0.049 0 0 0.106" size="0.056" material="fr3_dark" />
                     <geom class="visual" type="capsule" fromto="0.058 0.03 0.079 0.03 0.058 0.079" size="0.029" />
                     <geom name="fr3_link7_collision0" class="collision" type="cylinder" fromto="0 0 0.049 0 0 0.106" size="0.056" />
                     <geom name="fr3_link7_collision1" class="collision" type="capsule" fromto="0.058 0.03 0.079 0.03 0.058 0.079" size="0.029" />
                     <site name="flange" pos="0 0 0.107" size="0.005" rgba="0.2 0.2 0.9 1" group="2" />
-                    <body name="fr3_hand" pos="0 0 0.107" quat="0.923879532511 0 0 -0.382683432365" gravcomp="1">
+                    <body name="fr3_hand" pos="0 0 0.107" quat="0.923879532511287 0 0 -0.38268343236509" gravcomp="1">
                       <inertial pos="-3.76e-05 0.0119128 0.020726" mass="0.6544" fullinertia="0.00186 0.0003 0.00174 0 0 -2e-05" />
                       <geom class="visual" type="box" pos="0 -0.0015 0.02" size="0.033 0.1035 0.047" />
                       <geom name="fr3_hand_collision0" class="collision" type="box" pos="0 -0.0015 0.02" size="0.033 0.1035 0.047" />
@@ -170,6 +170,6 @@
     <exclude body1="fr3_link7" body2="fr3_rightfinger" />
   </contact>
   <keyframe>
-    <key name="home" qpos="0 -0.785398163397 0 -2.35619449019 0 1.57079632679 0.785398163397 0.04 0.04" ctrl="0 -0.785398163397 0 -2.35619449019 0 1.57079632679 0.785398163397 0.08" />
+    <key name="home" qpos="0 -0.785398163397448 0 -2.35619449019234 0 1.5707963267949 0.785398163397448 0.04 0.04" ctrl="0 -0.785398163397448 0 -2.35619449019234 0 1.5707963267949 0.785398163397448 0.08" />
   </keyframe>
 </mujoco>
