@@ -156,6 +156,21 @@ def test_fk_agrees_mujoco_pinocchio_dh_and_panda(model: mujoco.MjModel, pin_mode
     assert_allclose(np.linalg.norm(m_pos[:, 1] - m_pos[:, 0], axis=-1), TCP_Z, atol=1e-12)
 
 
+def test_placo_loads_the_urdf_with_the_same_tcp(model: mujoco.MjModel, q_random: np.ndarray) -> None:
+    import placo
+
+    robot = placo.RobotWrapper(str(fr3_urdf_path()))
+    assert list(robot.joint_names())[:7] == [f"fr3_joint{i}" for i in range(1, 8)]
+    m_pos, m_rot = mujoco_frames(model, q_random[:20], ("tcp",))
+    for k, q in enumerate(q_random[:20]):
+        for i, qi in enumerate(q):
+            robot.set_joint(f"fr3_joint{i + 1}", qi)
+        robot.update_kinematics()
+        t = robot.get_T_world_frame("fr3_tcp")
+        assert_allclose(t[:3, 3], m_pos[k, 0], atol=TOL)
+        assert rotation_angle(t[:3, :3], m_rot[k, 0]) < TOL
+
+
 def test_home_tcp_points_down_at_the_ready_pose(model: mujoco.MjModel) -> None:
     pos, rot = mujoco_frames(model, HOME_Q[None], ("tcp",))
     assert_allclose(rot[0, 0][:, 2], [0.0, 0.0, -1.0], atol=TOL)

@@ -51,8 +51,8 @@ def main() -> None:
         mujoco.mj_collision(model, data)
         seen: set[tuple[str, str]] = set()
         for c in data.contact[: data.ncon]:
-            a, b = sorted((names[model.geom_bodyid[c.geom1]], names[model.geom_bodyid[c.geom2]]))
-            key = (a, b)
+            n1, n2 = names[model.geom_bodyid[c.geom1]], names[model.geom_bodyid[c.geom2]]
+            key = (min(n1, n2), max(n1, n2))
             closest[key] = min(closest.get(key, np.inf), float(c.dist))
             if c.dist < 0 and key not in seen:
                 contact_count[key] = contact_count.get(key, 0) + 1
@@ -60,14 +60,14 @@ def main() -> None:
     bodies = list(FR3.link_names)
     print(f"{args.samples} samples, margin {args.margin} m")
     print(f"{'pair':45s} {'min dist [m]':>12s} {'in contact':>10s}")
-    for a, b in itertools.combinations(bodies, 2):
-        key = tuple(sorted((a, b)))
-        if frozenset(key) in adjacent:
+    for first, second in itertools.combinations(bodies, 2):
+        pair = (min(first, second), max(first, second))
+        if frozenset(pair) in adjacent:
             continue
-        dist = closest.get(key)  # type: ignore[arg-type]
-        count = contact_count.get(key, 0)  # type: ignore[arg-type]
+        dist = closest.get(pair)
+        count = contact_count.get(pair, 0)
         text = f"> {args.margin}" if dist is None else f"{dist:.4f}"
-        print(f"{key[0] + ' - ' + key[1]:45s} {text:>12s} {count / args.samples:>10.2%}")
+        print(f"{pair[0] + ' - ' + pair[1]:45s} {text:>12s} {count / args.samples:>10.2%}")
 
 
 if __name__ == "__main__":
