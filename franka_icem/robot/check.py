@@ -32,6 +32,7 @@ __all__ = [
     "mujoco_frames",
     "pinocchio_frames",
     "random_configurations",
+    "rotation_angle",
     "simulate_from_home",
 ]
 
