@@ -2,8 +2,6 @@
 
 from __future__ import annotations
 
-import importlib.util
-
 import mujoco
 import numpy as np
 import pytest
@@ -22,9 +20,7 @@ from franka_icem.twin.builder import (
 )
 from franka_icem.twin.config import default_twin
 from franka_icem.twin.env import TwinEnv
-from franka_icem.twin.hand import HAND_TCP_OFFSET, placeholder_hand_spec
-
-HAVE_FR3 = importlib.util.find_spec("franka_icem.robot") is not None
+from franka_icem.twin.hand import HAND_TCP_OFFSET
 
 
 def _no_warnings(data: mujoco.MjData) -> list[str]:
@@ -68,8 +64,8 @@ def test_finger_width_is_the_gap_between_the_pads() -> None:
         assert np.max(np.abs(env.data.qvel[env.finger_dof_idx])) < 1e-3  # settled, no chatter
         m, d = env.model, env.data
         mujoco.mj_forward(m, d)
-        pads = [d.geom(f"fr3_finger{k}_pad") for k in (1, 2)]
-        half_y = m.geom("fr3_finger1_pad").size[1]
+        pads = [d.geom(f"fr3_{side}finger_pad") for side in ("left", "right")]
+        half_y = m.geom("fr3_leftfinger_pad").size[1]
         gap = abs(pads[0].xpos[1] - pads[1].xpos[1]) - 2 * half_y
         assert_allclose(gap, env.finger_width, atol=1e-9)
 
@@ -84,7 +80,7 @@ def test_contact_filtering_and_goal_markers() -> None:
     assert bits("table") == CONTACT_STATIC and bits("shelf_layer1") == CONTACT_STATIC
     assert bits("shelf_layer1_post2") == CONTACT_STATIC
     assert bits("object0") == CONTACT_OBJECT and bits("object1") == CONTACT_OBJECT
-    assert bits("fr3_finger1_pad") == CONTACT_HAND
+    assert bits("fr3_leftfinger_pad") == CONTACT_HAND and bits("fr3_hand_collision0") == CONTACT_HAND
     for k in range(2):  # goal markers: mocap bodies that carry only a (never colliding) site
         body = m.body(f"goal{k}")
         assert body.mocapid[0] >= 0
@@ -136,7 +132,6 @@ def test_twin_uses_exactly_the_shared_environment(name: str) -> None:
             assert_allclose(a, b, atol=0)
 
 
-@pytest.mark.skipif(not HAVE_FR3, reason="needs our FR3 model (franka_icem.robot, branch model)")
 @pytest.mark.parametrize("name", TASK_NAMES)
 def test_fr3_scene_has_identical_table_objects_and_shelf(name: str) -> None:
     cfg = default_twin(name)
@@ -162,21 +157,21 @@ def test_fr3_scene_has_identical_table_objects_and_shelf(name: str) -> None:
     assert _no_warnings(data) == []
 
 
-def test_fr3_scene_without_model_raises_model_error() -> None:
-    if HAVE_FR3:
-        pytest.skip("the FR3 model is available")
-    from franka_icem.errors import ModelError
+def test_twin_hand_is_the_fr3_model_hand_with_twin_gains() -> None:
+    from franka_icem.robot import hand_spec
 
-    with pytest.raises(ModelError, match="FR3 model is not available"):
-        build_fr3_scene_spec(default_twin("stack"))
-
-
-def test_placeholder_hand_has_the_standalone_hand_interface() -> None:
-    model = placeholder_hand_spec().compile()
+    cfg = default_twin("push")
+    twin = compile_spec(build_twin_spec(cfg))
+    hand = hand_spec().compile()
+    for name in ("fr3_hand_collision0", "fr3_leftfinger_pad", "fr3_rightfinger_collision0"):
+        assert_allclose(twin.geom(name).size, hand.geom(name).size, atol=0)
     for name in ("fr3_finger_joint1", "fr3_finger_joint2"):
-        assert model.joint(name).range.tolist() == [0.0, 0.04]
-    assert model.actuator("fr3_gripper").ctrlrange.tolist() == [0.0, 0.08]
-    data = mujoco.MjData(model)
-    mujoco.mj_forward(model, data)
-    assert_allclose(data.site("tcp").xpos, [0.0, 0.0, HAND_TCP_OFFSET], atol=1e-12)
-    assert model.body("fr3_hand").id == 1
+        assert twin.joint(name).range.tolist() == [0.0, 0.04]
+        assert twin.dof_damping[twin.joint(name).dofadr[0]] == cfg.physics.finger_damping
+    act = twin.actuator("fr3_gripper")
+    assert act.ctrlrange.tolist() == [0.0, 0.08]
+    assert act.gainprm[0] == cfg.physics.gripper_kp
+    assert act.forcerange.tolist() == [-cfg.physics.gripper_force, cfg.physics.gripper_force]
+    slide = twin.actuator("twin_z")
+    assert slide.gainprm[0] == 2000.0 and slide.biasprm[2] == -100.0
+    assert slide.forcerange.tolist() == [-60.0, 60.0]

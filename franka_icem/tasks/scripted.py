@@ -34,6 +34,9 @@ __all__ = ["PickPlacePolicy", "PushPolicy", "ReachPolicy", "ScriptedPolicy", "Sl
 Array = NDArray[np.float64]
 
 GRAVITY = 9.81
+CLOSED_FINGERS_HALF = (0.011, 0.0265)
+"""Half extents [m] in base x and y of the Franka Hand's closed fingers (our FR3 model's hand,
+pointing down): the pushing surface."""
 OPEN = 1.0
 CLOSE = -1.0
 
@@ -81,10 +84,17 @@ class PushPolicy(ScriptedPolicy):
 
     def __init__(self, cfg: TwinConfig, episode: Episode) -> None:
         super().__init__(cfg, episode)
-        size = episode.object_size[0]
-        self.radius = 0.5 * float(np.max(size[:2]))
-        self.offset = self.radius + 0.018  # TCP behind the object centre (finger half-depth 0.01)
+        self.size = episode.object_size[0]
+        self.is_puck = cfg.objects[0].shape == "cylinder"
         self.bottom = cfg.table.top_z
+
+    def offset(self, u: Array, gap: float = 0.008) -> float:
+        """Distance [m] of the TCP behind the object centre along ``u`` so that the closed
+        fingers stand ``gap`` off the object (support functions of object and fingers)."""
+        obj = (0.5 * self.size[0] if self.is_puck
+               else 0.5 * (abs(u[0]) * self.size[0] + abs(u[1]) * self.size[1]))
+        fingers = abs(u[0]) * CLOSED_FINGERS_HALF[0] + abs(u[1]) * CLOSED_FINGERS_HALF[1]
+        return float(obj + fingers + gap)
 
     def direction(self, obj_xy: Array, goal_xy: Array) -> tuple[Array, float]:
         delta = goal_xy - obj_xy
@@ -100,11 +110,12 @@ class PushPolicy(ScriptedPolicy):
         rel = tcp[:2] - obj[:2]
         along = float(rel @ u)
         lateral = float(rel @ np.array([-u[1], u[0]]))
-        if along < -0.5 * self.offset and abs(lateral) < 0.012 and tcp[2] < z_push + 0.01:
+        off = self.offset(u)
+        if along < -0.5 * off and abs(lateral) < 0.012 and tcp[2] < z_push + 0.01:
             step = min(dist, 0.5 * self.scale)
             target_xy = tcp[:2] + u * step - np.array([-u[1], u[0]]) * lateral * 0.5
             return self.move(tcp, np.array([target_xy[0], target_xy[1], z_push]), CLOSE)
-        return self.approach(state, obj[:2] - u * self.offset)
+        return self.approach(state, obj[:2] - u * off)
 
     def approach(self, state: StateBatch, behind: Array) -> Array:
         """Action that brings the TCP down to pushing height at ``behind`` (2,) without touching
@@ -115,7 +126,7 @@ class PushPolicy(ScriptedPolicy):
         z_over = self.bottom + self.episode.object_size[0, 2] + self.clearance
         if np.linalg.norm(tcp[:2] - behind) > 0.01:
             rel = tcp[:2] - obj[:2]
-            if tcp[2] < z_over - 0.01 and np.linalg.norm(rel) < self.offset + 0.03:
+            if tcp[2] < z_over - 0.01 and np.linalg.norm(rel) < 0.5 * float(np.max(self.size[:2])) + 0.06:
                 return self.move(tcp, np.array([tcp[0], tcp[1], z_over]), CLOSE)
             return self.move(tcp, np.array([behind[0], behind[1], max(tcp[2], z_push)]), CLOSE)
         return self.move(tcp, np.array([behind[0], behind[1], z_push]), CLOSE)
@@ -133,7 +144,7 @@ class SlidePolicy(PushPolicy):
     the last control step, which is smoother than its contact-jittered velocity.
     """
 
-    ramp = 0.15
+    ramp = 0.1
     """Increase of the along-line action per control step (a soft start, no impact)."""
     steer_gain = 0.5
     """Heading correction: pusher direction = line + gain * (line - puck heading)."""
@@ -142,7 +153,6 @@ class SlidePolicy(PushPolicy):
         super().__init__(cfg, episode)
         mu = max(cfg.table.friction, cfg.objects[0].friction)
         self.decel = mu * GRAVITY
-        self.offset = self.radius + 0.02  # a 1 cm gap: the soft start closes it
         self.released = False
         self.a_along = 0.0
         self.trace: list[Array] = []
@@ -157,11 +167,12 @@ class SlidePolicy(PushPolicy):
         rel = tcp[:2] - obj[:2]
         along = float(rel @ u)
         lateral = float(rel @ np.array([-u[1], u[0]]))
-        in_position = (along < -0.5 * self.offset and abs(lateral) < 0.008
+        off = self.offset(u, gap=0.01)  # the soft start closes the gap
+        in_position = (along < -0.5 * off and abs(lateral) < 0.008
                        and abs(tcp[2] - (self.bottom + self.push_height)) < 0.004
                        and np.linalg.norm(state.tcp_vel) < 0.05)
         if not self.trace and not in_position:
-            return self.approach(state, obj[:2] - u * self.offset)
+            return self.approach(state, obj[:2] - u * off)
         self.trace.append(obj[:2].copy())
         dt = self.cfg.physics.control_dt
         if len(self.trace) >= 3:

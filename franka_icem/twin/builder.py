@@ -90,22 +90,41 @@ def _set_options(spec: mujoco.MjSpec, cfg: TwinConfig) -> None:
     opt.solver = mujoco.mjtSolver.mjSOL_NEWTON
     opt.iterations = 50
     opt.ls_iterations = 20
+    _set_visual(spec, cfg)
+
+
+def _set_visual(spec: mujoco.MjSpec, cfg: TwinConfig) -> None:
     spec.visual.global_.offwidth = 1600
     spec.visual.global_.offheight = 1200
     spec.stat.center = [cfg.table.center[0], cfg.table.center[1], cfg.table.top_z + 0.2]
     spec.stat.extent = 1.2
 
 
+def _solid_inertia(obj: ObjectConfig) -> list[float]:
+    """Principal moments of inertia [kg m^2] of a uniform box or upright cylinder."""
+    m = obj.mass
+    x, y, z = obj.size
+    if obj.shape == "box":
+        return [m * (y * y + z * z) / 12.0, m * (x * x + z * z) / 12.0, m * (x * x + y * y) / 12.0]
+    r = 0.5 * x
+    side = m * (3.0 * r * r + z * z) / 12.0
+    return [side, side, 0.5 * m * r * r]
+
+
 def _add_object(world: mujoco.MjsBody, index: int, obj: ObjectConfig, pos: list[float]) -> None:
     name = f"{OBJECT_PREFIX}{index}"
     body = world.add_body(name=name, pos=pos)
+    # explicit inertia of a uniform solid, whatever the host model's compiler settings
+    body.explicitinertial = True
+    body.mass = obj.mass
+    body.ipos = [0.0, 0.0, 0.0]
+    body.inertia = _solid_inertia(obj)
     body.add_freejoint(name=f"{name}_joint")
     if obj.shape == "box":
         geom = body.add_geom(name=name, type=_BOX, size=[0.5 * s for s in obj.size])
     else:
         geom = body.add_geom(name=name, type=mujoco.mjtGeom.mjGEOM_CYLINDER,
                              size=[0.5 * obj.size[0], 0.5 * obj.size[2], 0.0])
-    geom.mass = obj.mass
     geom.friction = [obj.friction, 0.005, 0.0001]
     geom.condim = 3
     geom.rgba = list(obj.rgba)
@@ -233,7 +252,7 @@ def build_twin_spec(cfg: TwinConfig) -> mujoco.MjSpec:
     position actuators (same names) and the gripper actuator ``fr3_gripper`` (control: opening
     width [m]) use the gains of ``cfg.physics`` (defaults: slides kp 2000 N/m, kv 100 N s/m,
     60 N; gripper kp 1000 N/m, kv 20 N s/m, 30 N), replacing whatever the hand file sets; the
-    finger joints get at least :data:`FINGER_ARMATURE`.
+    finger joints get ``cfg.physics.finger_damping`` and at least :data:`FINGER_ARMATURE`.
     The hand is gravity-compensated, as the real arm holds it.
 
     Returns:
@@ -275,6 +294,7 @@ def build_twin_spec(cfg: TwinConfig) -> mujoco.MjSpec:
         if finger is None:
             raise ModelError(f"the hand model has no joint 'fr3_finger_joint{k}'")
         finger.armature = max(finger.armature, FINGER_ARMATURE)
+        finger.damping = [cfg.physics.finger_damping, 0.0, 0.0]
     grip = spec.actuator("fr3_gripper")
     if grip is None:
         raise ModelError("the hand model has no actuator 'fr3_gripper'")
@@ -299,6 +319,9 @@ def build_twin_spec(cfg: TwinConfig) -> mujoco.MjSpec:
 def build_fr3_scene_spec(cfg: TwinConfig) -> mujoco.MjSpec:
     """The FR3 replay scene: our ``robots/fr3`` arm with hand at the origin, same environment.
 
+    The physics options (timestep, integrator) are the arm model's own; table, objects, shelf,
+    goal markers, cameras and lights come from :func:`add_environment`, as in the twin.
+
     Raises:
         ModelError: if the FR3 model (``franka_icem.robot.load_fr3_spec``) is not available.
     """
@@ -309,7 +332,8 @@ def build_fr3_scene_spec(cfg: TwinConfig) -> mujoco.MjSpec:
                          "the FR3 scene needs robots/fr3") from exc
     spec: mujoco.MjSpec = load_fr3_spec()
     spec.modelname = f"fr3_{cfg.task}"
-    _set_options(spec, cfg)
+    # keep the arm model's own physics options (its servos are tuned for its timestep)
+    _set_visual(spec, cfg)
     from franka_icem.tasks import get_task
 
     add_environment(spec, cfg, n_goals=max(1, get_task(cfg.task).n_goals))

@@ -76,6 +76,10 @@ class PhysicsConfig:
             the TCP moves about 0.029 m per step at full action (0.72 m/s), not the full
             ``action_scale``: the servo lags its target.
         gripper_kp, gripper_kv, gripper_force: gains and force limit [N] of the finger-width servo.
+        finger_damping: viscous damping [N s/m] of each finger joint in the twin. The FR3 model's
+            hand uses 1400 (with 70 N: the real hand's 0.1 m/s); the twin default 2 lets the fingers
+            close in about two control steps, since on the real robot every gripper action is a
+            blocking call between arm segments and its duration is not part of the plan.
     """
 
     timestep: float = 0.002
@@ -87,6 +91,7 @@ class PhysicsConfig:
     gripper_kp: float = 1000.0
     gripper_kv: float = 20.0
     gripper_force: float = 30.0
+    finger_damping: float = 2.0
 
     @property
     def control_dt(self) -> float:
@@ -517,6 +522,7 @@ def _read_physics(t: _Table | None) -> PhysicsConfig:
         gripper_kp=t.number("gripper_kp", 1000.0, lo=0.0, hi=1e5, lo_open=True, unit="N/m"),
         gripper_kv=t.number("gripper_kv", 20.0, lo=0.0, hi=1e4, unit="N s/m"),
         gripper_force=t.number("gripper_force", 30.0, lo=0.0, hi=70.0, lo_open=True, unit="N"),
+        finger_damping=t.number("finger_damping", 2.0, lo=0.0, hi=1e4, unit="N s/m"),
     )
     t.finish()
     return cfg
