@@ -76,6 +76,10 @@ class PhysicsConfig:
             the TCP moves about 0.029 m per step at full action (0.72 m/s), not the full
             ``action_scale``: the servo lags its target.
         gripper_kp, gripper_kv, gripper_force: gains and force limit [N] of the finger-width servo.
+        finger_damping: viscous damping [N s/m] of each finger joint in the twin. The FR3 model's
+            hand uses 1400 (with 70 N: the real hand's 0.1 m/s); the twin default 2 lets the fingers
+            close in about two control steps, since on the real robot every gripper action is a
+            blocking call between arm segments and its duration is not part of the plan.
     """
 
     timestep: float = 0.002
@@ -87,6 +91,7 @@ class PhysicsConfig:
     gripper_kp: float = 1000.0
     gripper_kv: float = 20.0
     gripper_force: float = 30.0
+    finger_damping: float = 2.0
 
     @property
     def control_dt(self) -> float:
@@ -377,11 +382,12 @@ class _Table:
     def has(self, key: str) -> bool:
         return key in self.data
 
-    def raw(self, key: str, required: bool) -> Any:
+    def raw(self, key: str, required: bool, valid: str = "") -> Any:
         self.used.add(key)
         if key not in self.data:
             if required:
-                raise ConfigError(f"{self.origin}: missing field {self.name(key)!r}")
+                hint = f"; {valid}" if valid else ""
+                raise ConfigError(f"{self.origin}: missing field {self.name(key)!r}{hint}")
             return None
         return self.data[key]
 
@@ -394,14 +400,15 @@ class _Table:
         lo_open: bool = False,
         unit: str = "",
     ) -> float:
-        value = self.raw(key, required=default is None)
+        valid = f"expected a number in {_interval(lo, hi, lo_open)}{_unit(unit)}"
+        value = self.raw(key, required=default is None, valid=valid)
         if value is None:
             assert default is not None
             return default
         if isinstance(value, bool) or not isinstance(value, int | float) or not math.isfinite(value):
-            raise self.fail(key, value, f"expected a finite number{_unit(unit)}")
+            raise self.fail(key, value, valid)
         if value < lo or value > hi or (lo_open and value == lo):
-            raise self.fail(key, value, f"expected a number in {_interval(lo, hi, lo_open)}{_unit(unit)}")
+            raise self.fail(key, value, valid)
         return float(value)
 
     def integer(self, key: str, default: int, lo: int, hi: int) -> int:
@@ -424,10 +431,10 @@ class _Table:
         lo_open: bool = False,
         unit: str = "",
     ) -> tuple[float, ...] | None:
-        value = self.raw(key, required=required)
+        valid = f"expected a list of {n} numbers in {_interval(lo, hi, lo_open)}{_unit(unit)}"
+        value = self.raw(key, required=required, valid=valid)
         if value is None:
             return None
-        valid = f"expected {n} finite numbers in {_interval(lo, hi, lo_open)}{_unit(unit)}"
         if not isinstance(value, list) or len(value) != n:
             raise self.fail(key, value, valid)
         out = []
@@ -440,24 +447,23 @@ class _Table:
         return tuple(out)
 
     def string(self, key: str, choices: Sequence[str] | None = None, default: str | None = None) -> str:
-        value = self.raw(key, required=default is None)
+        valid = f"valid choices: {', '.join(choices)}" if choices is not None else "expected a string"
+        value = self.raw(key, required=default is None, valid=valid)
         if value is None:
             assert default is not None
             return default
-        if not isinstance(value, str):
-            raise self.fail(key, value, "expected a string")
-        if choices is not None and value not in choices:
-            raise self.fail(key, value, f"valid choices: {', '.join(choices)}")
+        if not isinstance(value, str) or (choices is not None and value not in choices):
+            raise self.fail(key, value, valid)
         return value
 
     def table(self, key: str, required: bool = True) -> _Table | None:
-        value = self.raw(key, required=required)
+        value = self.raw(key, required=required, valid=f"expected a [{self.name(key)}] table")
         if value is None:
             return None
         return _Table(value, self.name(key), self.origin)
 
     def array_of_tables(self, key: str, required: bool = True) -> list[_Table]:
-        value = self.raw(key, required=required)
+        value = self.raw(key, required=required, valid=f"expected [[{self.name(key)}]] tables")
         if value is None:
             return []
         if not isinstance(value, list):
@@ -516,6 +522,7 @@ def _read_physics(t: _Table | None) -> PhysicsConfig:
         gripper_kp=t.number("gripper_kp", 1000.0, lo=0.0, hi=1e5, lo_open=True, unit="N/m"),
         gripper_kv=t.number("gripper_kv", 20.0, lo=0.0, hi=1e4, unit="N s/m"),
         gripper_force=t.number("gripper_force", 30.0, lo=0.0, hi=70.0, lo_open=True, unit="N"),
+        finger_damping=t.number("finger_damping", 2.0, lo=0.0, hi=1e4, unit="N s/m"),
     )
     t.finish()
     return cfg
