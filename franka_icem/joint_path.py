@@ -2,7 +2,9 @@
 
 from __future__ import annotations
 
+import json
 from dataclasses import dataclass, field
+from pathlib import Path
 from typing import Any, Literal
 
 import numpy as np
@@ -11,7 +13,9 @@ from numpy.typing import NDArray
 from franka_icem.errors import TrajectoryFormatError
 from franka_icem.gripper import GripperAction
 
-__all__ = ["JointPath", "PathSegment"]
+__all__ = ["JOINT_PATH_FORMAT", "JointPath", "PathSegment", "load_joint_path", "save_joint_path"]
+
+JOINT_PATH_FORMAT = "franka-icem/joint-path/1"
 
 Array = NDArray[np.float64]
 
@@ -53,6 +57,33 @@ class PathSegment:
             arr.setflags(write=False)
             object.__setattr__(self, name, arr)
 
+    def to_dict(self) -> dict[str, Any]:
+        """JSON-ready dictionary; rows of ``tcp_target`` without a target become ``null``."""
+        return {
+            "kind": self.kind,
+            "q": self.q.tolist(),
+            "tcp_target": [None if np.any(np.isnan(row)) else row.tolist() for row in self.tcp_target],
+            "plan_index": self.plan_index.tolist(),
+        }
+
+    @classmethod
+    def from_dict(cls, data: dict[str, Any]) -> PathSegment:
+        """Inverse of :meth:`to_dict`.
+
+        Raises:
+            TrajectoryFormatError: on a missing field or bad shapes.
+        """
+        try:
+            targets = [[np.nan] * 3 if row is None else row for row in data["tcp_target"]]
+            return cls(
+                q=np.asarray(data["q"], dtype=np.float64),
+                kind=data["kind"],
+                tcp_target=np.asarray(targets, dtype=np.float64).reshape(-1, 3),
+                plan_index=np.asarray(data["plan_index"], dtype=np.float64),
+            )
+        except KeyError as exc:
+            raise TrajectoryFormatError(f"path segment is missing the field {exc.args[0]!r}") from exc
+
 
 @dataclass(frozen=True)
 class JointPath:
@@ -81,3 +112,66 @@ class JointPath:
             raise TrajectoryFormatError(
                 f"{n} segments need {n - 1} or {n} gripper actions, got {len(self.gripper_actions)}"
             )
+
+    def to_dict(self) -> dict[str, Any]:
+        """JSON-ready dictionary (the on-disk format)."""
+        return {
+            "format": JOINT_PATH_FORMAT,
+            "initial_gripper_width": float(self.initial_gripper_width),
+            "segments": [seg.to_dict() for seg in self.segments],
+            "gripper_actions": [g.to_dict() for g in self.gripper_actions],
+            "metadata": self.metadata,
+        }
+
+    @classmethod
+    def from_dict(cls, data: dict[str, Any]) -> JointPath:
+        """Inverse of :meth:`to_dict`.
+
+        Raises:
+            TrajectoryFormatError: on a missing field or an unknown format tag.
+        """
+        if data.get("format") != JOINT_PATH_FORMAT:
+            raise TrajectoryFormatError(
+                f"not a franka-icem joint path: format is {data.get('format')!r}, "
+                f"expected {JOINT_PATH_FORMAT!r}"
+            )
+        try:
+            return cls(
+                segments=tuple(PathSegment.from_dict(seg) for seg in data["segments"]),
+                gripper_actions=tuple(GripperAction.from_dict(g) for g in data["gripper_actions"]),
+                initial_gripper_width=float(data.get("initial_gripper_width", 0.08)),
+                metadata=dict(data.get("metadata", {})),
+            )
+        except KeyError as exc:
+            raise TrajectoryFormatError(f"joint path is missing the field {exc.args[0]!r}") from exc
+
+
+def save_joint_path(path: JointPath, file: str | Path) -> Path:
+    """Write ``path`` as JSON atomically.
+
+    Returns:
+        The file written.
+    """
+    from franka_icem.io_utils import atomic_write_text
+
+    file = Path(file)
+    atomic_write_text(file, json.dumps(path.to_dict(), allow_nan=False))
+    return file
+
+
+def load_joint_path(file: str | Path) -> JointPath:
+    """Read a joint path written by :func:`save_joint_path`.
+
+    Raises:
+        TrajectoryFormatError: if the file is missing, not JSON, or not a joint path.
+    """
+    file = Path(file)
+    if not file.is_file():
+        raise TrajectoryFormatError(f"joint path file {str(file)!r} does not exist")
+    try:
+        data = json.loads(file.read_text())
+    except json.JSONDecodeError as exc:
+        raise TrajectoryFormatError(f"joint path file {str(file)!r} is not valid JSON: {exc}") from exc
+    if not isinstance(data, dict):
+        raise TrajectoryFormatError(f"joint path file {str(file)!r} does not hold a JSON object")
+    return JointPath.from_dict(data)

@@ -2,7 +2,9 @@
 
 from __future__ import annotations
 
+import json
 from dataclasses import dataclass, field
+from pathlib import Path
 from typing import Any
 
 import numpy as np
@@ -11,7 +13,16 @@ from numpy.typing import NDArray
 from franka_icem.errors import TrajectoryFormatError
 from franka_icem.gripper import GripperAction
 
-__all__ = ["SAMPLE_PERIOD", "JointTrajectory", "TrajectorySegment"]
+__all__ = [
+    "SAMPLE_PERIOD",
+    "TRAJECTORY_FORMAT",
+    "JointTrajectory",
+    "TrajectorySegment",
+    "load_trajectory_json",
+    "save_trajectory_json",
+]
+
+TRAJECTORY_FORMAT = "franka-icem/joint-trajectory/1"
 
 SAMPLE_PERIOD = 0.001
 """The FR3's command period [s] (1 kHz)."""
@@ -48,6 +59,28 @@ class TrajectorySegment:
         for name, arr in arrays.items():
             arr.setflags(write=False)
             object.__setattr__(self, name, arr)
+
+    def to_dict(self) -> dict[str, Any]:
+        """JSON-ready dictionary."""
+        return {"q": self.q.tolist(), "dq": self.dq.tolist(), "ddq": self.ddq.tolist()}
+
+    @classmethod
+    def from_dict(cls, data: dict[str, Any]) -> TrajectorySegment:
+        """Inverse of :meth:`to_dict`.
+
+        Raises:
+            TrajectoryFormatError: on a missing field or bad shapes.
+        """
+        try:
+            return cls(
+                q=np.asarray(data["q"], dtype=np.float64),
+                dq=np.asarray(data["dq"], dtype=np.float64),
+                ddq=np.asarray(data["ddq"], dtype=np.float64),
+            )
+        except KeyError as exc:
+            raise TrajectoryFormatError(
+                f"trajectory segment is missing the field {exc.args[0]!r}"
+            ) from exc
 
     @property
     def num_samples(self) -> int:
@@ -89,6 +122,44 @@ class JointTrajectory:
                 f"{n} segments need {n - 1} or {n} gripper actions, got {len(self.gripper_actions)}"
             )
 
+    def to_dict(self) -> dict[str, Any]:
+        """JSON-ready dictionary (the ``json`` file format)."""
+        return {
+            "format": TRAJECTORY_FORMAT,
+            "sample_period": SAMPLE_PERIOD,
+            "initial_gripper_width": float(self.initial_gripper_width),
+            "segments": [seg.to_dict() for seg in self.segments],
+            "gripper_actions": [g.to_dict() for g in self.gripper_actions],
+            "metadata": self.metadata,
+        }
+
+    @classmethod
+    def from_dict(cls, data: dict[str, Any]) -> JointTrajectory:
+        """Inverse of :meth:`to_dict`.
+
+        Raises:
+            TrajectoryFormatError: on a missing field, an unknown format tag or another sample
+                period.
+        """
+        if data.get("format") != TRAJECTORY_FORMAT:
+            raise TrajectoryFormatError(
+                f"not a franka-icem trajectory: format is {data.get('format')!r}, "
+                f"expected {TRAJECTORY_FORMAT!r}"
+            )
+        if data.get("sample_period", SAMPLE_PERIOD) != SAMPLE_PERIOD:
+            raise TrajectoryFormatError(
+                f"trajectory sample_period is {data.get('sample_period')!r} s, expected {SAMPLE_PERIOD}"
+            )
+        try:
+            return cls(
+                segments=tuple(TrajectorySegment.from_dict(seg) for seg in data["segments"]),
+                gripper_actions=tuple(GripperAction.from_dict(g) for g in data["gripper_actions"]),
+                initial_gripper_width=float(data.get("initial_gripper_width", 0.08)),
+                metadata=dict(data.get("metadata", {})),
+            )
+        except KeyError as exc:
+            raise TrajectoryFormatError(f"trajectory is missing the field {exc.args[0]!r}") from exc
+
     @property
     def duration(self) -> float:
         """Arm motion time plus gripper action time [s]."""
@@ -115,3 +186,34 @@ class JointTrajectory:
         ddq: Array = np.concatenate([s.ddq for s in self.segments])
         t = np.arange(q.shape[0], dtype=np.float64) * SAMPLE_PERIOD
         return t, q, dq, ddq
+
+
+def save_trajectory_json(traj: JointTrajectory, file: str | Path) -> Path:
+    """Write ``traj`` as JSON atomically.
+
+    Returns:
+        The file written.
+    """
+    from franka_icem.io_utils import atomic_write_text
+
+    file = Path(file)
+    atomic_write_text(file, json.dumps(traj.to_dict(), allow_nan=False))
+    return file
+
+
+def load_trajectory_json(file: str | Path) -> JointTrajectory:
+    """Read a trajectory written by :func:`save_trajectory_json`.
+
+    Raises:
+        TrajectoryFormatError: if the file is missing, not JSON, or not a trajectory.
+    """
+    file = Path(file)
+    if not file.is_file():
+        raise TrajectoryFormatError(f"trajectory file {str(file)!r} does not exist")
+    try:
+        data = json.loads(file.read_text())
+    except json.JSONDecodeError as exc:
+        raise TrajectoryFormatError(f"trajectory file {str(file)!r} is not valid JSON: {exc}") from exc
+    if not isinstance(data, dict):
+        raise TrajectoryFormatError(f"trajectory file {str(file)!r} does not hold a JSON object")
+    return JointTrajectory.from_dict(data)

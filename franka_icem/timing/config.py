@@ -1,0 +1,121 @@
+"""RetimeConfig: how fast the time parameterisation may drive the FR3, and how hard it checks."""
+
+from __future__ import annotations
+
+from dataclasses import dataclass
+from typing import Literal
+
+import numpy as np
+
+from franka_icem.errors import ConfigError
+from franka_icem.limits import FR3_LIMITS, FR3Limits
+
+__all__ = ["JERK_FILTERS", "RetimeConfig"]
+
+JERK_FILTERS = ("average", "ruckig")
+"""Available jerk filters (see :mod:`franka_icem.timing.jerk_filter`)."""
+
+
+def _fraction(name: str, value: float) -> None:
+    if not (np.isfinite(value) and 0.0 < value <= 1.0):
+        raise ConfigError(f"{name} must lie in (0, 1], got {value!r}")
+
+
+def _positive(name: str, value: float) -> None:
+    if not (np.isfinite(value) and value > 0.0):
+        raise ConfigError(f"{name} must be a positive number, got {value!r}")
+
+
+@dataclass(frozen=True)
+class RetimeConfig:
+    """Settings of :func:`franka_icem.timing.retime`.
+
+    Two sets of limits are derived from :data:`franka_icem.limits.FR3_LIMITS`:
+
+    * the *envelope* ``FR3_LIMITS.with_margin(margin, position_padding)``: what every 1 kHz sample
+      must hold (position, position-dependent velocity, acceleration, jerk); the jerk filter never
+      leaves it and the sample checker tests against it;
+    * the *planning* limits: the envelope's velocity, acceleration and jerk multiplied by
+      ``speed_scale``, ``accel_scale`` and ``jerk_scale``. toppra and the ruckig moves plan with
+      them, so the jerk filter has headroom inside the envelope to smooth toppra's acceleration
+      steps without lagging behind the path.
+
+    Attributes:
+        speed_scale: fraction (0, 1] of the envelope's velocity limits (including the
+            position-dependent limit) used for planning.
+        accel_scale: fraction (0, 1] of the envelope's acceleration limits used for planning.
+        jerk_scale: fraction (0, 1] of the envelope's jerk limit; this is the jerk limit that
+            the jerk filter and the ruckig moves enforce exactly at the samples.
+        margin: safety factor (0, 1] of the envelope (see :meth:`FR3Limits.with_margin`).
+        position_padding: largest inward shift [rad] of the position limits in the envelope.
+        grid_step: toppra gridpoint spacing along the path [rad of joint-space arc length].
+        min_gridpoints: fewest toppra gridpoints per segment.
+        max_gridpoints: most toppra gridpoints per segment (longer paths get a coarser grid).
+        jerk_filter: how toppra's reference is made jerk-limited: ``"average"`` (sliding time
+            average with the shortest window that holds the jerk limit) or ``"ruckig"``
+            (ruckig's online filter).
+        max_window: [s] longest averaging window of the ``"average"`` filter.
+        filter_lookahead: look-ahead [s] of the ``"ruckig"`` filter: at each 1 ms step it plans
+            a jerk-limited motion that reaches the toppra reference state this far ahead.
+        max_path_deviation: largest joint-space distance [rad] (Euclidean over the 7 joints)
+            allowed between a filtered sample and the toppra reference path; 3e-4 rad moves the
+            FR3's TCP by well under 0.5 mm.
+        max_attempts: how many times a segment is retimed with shrinking planning limits before
+            :class:`~franka_icem.errors.TimeParameterizationError` is raised.
+        attempt_shrink: factor (0, 1) applied to the planning scales after a failed attempt.
+        straight_tolerance: largest distance [rad] of an interior waypoint of a ``"move"``
+            segment from the straight joint-space line between its ends (ruckig moves along that
+            line, so it must be the path the IK checked).
+    """
+
+    speed_scale: float = 0.5
+    accel_scale: float = 0.5
+    jerk_scale: float = 0.5
+    margin: float = 0.9
+    position_padding: float = 0.02
+    grid_step: float = 0.004
+    min_gridpoints: int = 50
+    max_gridpoints: int = 6000
+    jerk_filter: Literal["average", "ruckig"] = "average"
+    max_window: float = 0.2
+    filter_lookahead: float = 0.010
+    max_path_deviation: float = 3e-4
+    max_attempts: int = 4
+    attempt_shrink: float = 0.75
+    straight_tolerance: float = 1e-6
+
+    def __post_init__(self) -> None:
+        for name in ("speed_scale", "accel_scale", "jerk_scale", "margin"):
+            _fraction(name, getattr(self, name))
+        if self.jerk_filter not in JERK_FILTERS:
+            raise ConfigError(
+                f"jerk_filter must be one of {', '.join(JERK_FILTERS)}, got {self.jerk_filter!r}"
+            )
+        for name in ("grid_step", "max_window", "filter_lookahead", "max_path_deviation",
+                     "straight_tolerance"):
+            _positive(name, getattr(self, name))
+        if not (np.isfinite(self.position_padding) and self.position_padding >= 0.0):
+            raise ConfigError(f"position_padding must be >= 0 [rad], got {self.position_padding!r}")
+        if self.min_gridpoints < 2 or self.max_gridpoints < self.min_gridpoints:
+            raise ConfigError(
+                "need 2 <= min_gridpoints <= max_gridpoints, got "
+                f"{self.min_gridpoints} and {self.max_gridpoints}"
+            )
+        if self.max_attempts < 1:
+            raise ConfigError(f"max_attempts must be >= 1, got {self.max_attempts}")
+        if not (np.isfinite(self.attempt_shrink) and 0.0 < self.attempt_shrink < 1.0):
+            raise ConfigError(f"attempt_shrink must lie in (0, 1), got {self.attempt_shrink!r}")
+        if self.filter_lookahead < 0.001:
+            raise ConfigError(
+                f"filter_lookahead must be at least one sample (0.001 s), got {self.filter_lookahead!r}"
+            )
+
+    def envelope(self) -> FR3Limits:
+        """The limits every sample must hold: ``FR3_LIMITS.with_margin(margin, position_padding)``."""
+        if self.margin == 1.0 and self.position_padding == 0.0:
+            return FR3_LIMITS
+        return FR3_LIMITS.with_margin(self.margin, self.position_padding)
+
+    def to_dict(self) -> dict[str, float | int | str]:
+        """Plain copy for metadata."""
+        return {name: getattr(self, name) for name in self.__dataclass_fields__}

@@ -1,0 +1,240 @@
+"""retime: JointPath -> JointTrajectory, sampled at 1 kHz inside every FR3 limit.
+
+Per arm segment:
+
+* ``"move"`` segments (state-to-state, e.g. from the robot's start configuration to the plan's
+  first pose) are planned by ruckig from rest to rest along the straight joint-space line, with
+  velocity, acceleration and jerk limits;
+* ``"follow"`` segments are timed by toppra along the spline through their waypoints (velocity
+  including the position-dependent limit, and acceleration), then passed through the ruckig jerk
+  filter at 1 kHz, which enforces the jerk limit and zero velocity and acceleration at both ends.
+
+Every segment is then checked sample by sample (:func:`franka_icem.timing.check.check_samples`)
+against the envelope, and a follow segment's samples must stay within ``max_path_deviation`` of
+toppra's path. A segment that fails is retimed with smaller planning limits, up to
+``max_attempts`` times, before :class:`~franka_icem.errors.TimeParameterizationError` is raised.
+"""
+
+from __future__ import annotations
+
+import logging
+import time
+from dataclasses import dataclass
+from typing import Any
+
+import numpy as np
+from numpy.typing import NDArray
+
+from franka_icem.errors import TimeParameterizationError
+from franka_icem.joint_path import JointPath, PathSegment
+from franka_icem.joint_trajectory import SAMPLE_PERIOD, JointTrajectory, TrajectorySegment
+from franka_icem.limits import ARM_JOINT_NAMES, FR3Limits
+from franka_icem.timing.check import SampleCheck, check_samples, check_trajectory
+from franka_icem.timing.config import RetimeConfig
+from franka_icem.timing.jerk_filter import moving_average, path_deviation, ruckig_filter
+from franka_icem.timing.ruckig_move import ruckig_move
+from franka_icem.timing.toppra_segment import toppra_reference
+
+__all__ = ["SegmentTiming", "retime", "retime_segment"]
+
+logger = logging.getLogger(__name__)
+
+Array = NDArray[np.float64]
+
+_JOIN_TOLERANCE = 1e-9
+"""Largest jump [rad] allowed between the end of one path segment and the start of the next."""
+
+
+@dataclass(frozen=True)
+class SegmentTiming:
+    """How one segment was timed (stored in the trajectory's metadata).
+
+    Attributes:
+        index: segment index.
+        kind: ``"move"`` or ``"follow"``.
+        num_waypoints: waypoints of the path segment.
+        num_samples: 1 kHz samples of the result.
+        duration: [s] (num_samples - 1) * 1 ms.
+        attempts: attempts used (1 = the configured scales worked).
+        speed_scale: planning speed scale of the successful attempt.
+        accel_scale: planning acceleration scale of the successful attempt.
+        max_path_deviation: [rad] largest joint-space distance of a sample from the reference
+            path (0 for moves, which are straight by construction).
+        peak_ratio: largest |value| / envelope limit per quantity (velocity, acceleration, jerk).
+        wall_time: [s] computation time.
+    """
+
+    index: int
+    kind: str
+    num_waypoints: int
+    num_samples: int
+    duration: float
+    attempts: int
+    speed_scale: float
+    accel_scale: float
+    max_path_deviation: float
+    peak_ratio: dict[str, float]
+    wall_time: float
+
+    def to_dict(self) -> dict[str, Any]:
+        """Plain copy for metadata."""
+        return {name: getattr(self, name) for name in self.__dataclass_fields__}
+
+
+def _check_inside(seg: PathSegment, limits: FR3Limits, index: int) -> None:
+    below = seg.q < limits.q_min
+    above = seg.q > limits.q_max
+    if np.any(below | above):
+        k, j = np.argwhere(below | above)[0]
+        raise TimeParameterizationError(
+            f"segment {index} waypoint {k}: {ARM_JOINT_NAMES[j]} = {seg.q[k, j]:.5f} rad lies "
+            f"outside the retiming envelope [{limits.q_min[j]:.5f}, {limits.q_max[j]:.5f}] rad"
+        )
+
+
+def _check_straight(seg: PathSegment, tolerance: float, index: int) -> None:
+    a, b = seg.q[0], seg.q[-1]
+    ab = b - a
+    denom = float(ab @ ab)
+    if denom == 0.0:
+        dist = np.linalg.norm(seg.q - a, axis=1)
+    else:
+        t = np.clip((seg.q - a) @ ab / denom, 0.0, 1.0)
+        dist = np.linalg.norm(seg.q - a - t[:, None] * ab, axis=1)
+    worst = int(np.argmax(dist))
+    if dist[worst] > tolerance:
+        raise TimeParameterizationError(
+            f"segment {index} is a 'move' but its waypoint {worst} lies {dist[worst]:.3g} rad off the "
+            f"straight joint-space line between its ends (tolerance {tolerance:g} rad); ruckig moves "
+            "along that line, so give such a path kind 'follow'"
+        )
+
+
+def _attempt(
+    seg: PathSegment, config: RetimeConfig, env: FR3Limits, speed: float, accel: float, index: int,
+) -> tuple[Array, Array, Array, float, SampleCheck]:
+    jerk = env.dddq_max * config.jerk_scale
+    if seg.kind == "move":
+        q, dq, ddq = ruckig_move(
+            seg.q[0], seg.q[-1], max_velocity=env.dq_max * speed,
+            max_acceleration=env.ddq_max * accel, max_jerk=jerk,
+        )
+        deviation = 0.0
+    else:
+        ref = toppra_reference(
+            seg.q, env, speed_scale=speed, accel_scale=accel, grid_step=config.grid_step,
+            min_gridpoints=config.min_gridpoints, max_gridpoints=config.max_gridpoints,
+        )
+        ref_q, ref_dq, ref_ddq = ref.sample()
+        if config.jerk_filter == "average":
+            q, dq, ddq, width = moving_average(ref, max_jerk=jerk, max_window=config.max_window)
+            window = round(width / SAMPLE_PERIOD) + 2  # the average lags the reference by W / 2
+        else:
+            q, dq, ddq = ruckig_filter(
+                ref_q, ref_dq, ref_ddq, max_velocity=env.dq_max, max_acceleration=env.ddq_max,
+                max_jerk=jerk, lookahead=config.filter_lookahead,
+            )
+            window = 4 * max(1, round(config.filter_lookahead / SAMPLE_PERIOD))
+        deviation = float(np.max(path_deviation(q, ref_q, window)))
+    return q, dq, ddq, deviation, check_samples(q, dq, ddq, env, segment=index)
+
+
+def retime_segment(
+    seg: PathSegment, config: RetimeConfig | None = None, *, index: int = 0,
+) -> tuple[TrajectorySegment, SegmentTiming]:
+    """Time one path segment from rest to rest at 1 kHz.
+
+    Args:
+        seg: the path segment.
+        config: retiming settings (defaults to ``RetimeConfig()``).
+        index: segment index, for messages.
+
+    Returns:
+        The sampled segment and how it was timed.
+
+    Raises:
+        TimeParameterizationError: if the waypoints leave the envelope's position limits, a
+            ``"move"`` is not straight, or no attempt holds every limit and the path tolerance.
+    """
+    config = config or RetimeConfig()
+    env = config.envelope()
+    _check_inside(seg, env, index)
+    if seg.kind == "move":
+        _check_straight(seg, config.straight_tolerance, index)
+    speed, accel = config.speed_scale, config.accel_scale
+    start = time.perf_counter()
+    problems: list[str] = []
+    for attempt in range(1, config.max_attempts + 1):
+        q, dq, ddq, deviation, check = _attempt(seg, config, env, speed, accel, index)
+        if check.passed and deviation <= config.max_path_deviation:
+            timing = SegmentTiming(
+                index=index, kind=seg.kind, num_waypoints=int(seg.q.shape[0]),
+                num_samples=int(q.shape[0]), duration=(q.shape[0] - 1) * SAMPLE_PERIOD,
+                attempts=attempt, speed_scale=speed, accel_scale=accel,
+                max_path_deviation=deviation, peak_ratio=dict(check.peak_ratio),
+                wall_time=time.perf_counter() - start,
+            )
+            return TrajectorySegment(q=q, dq=dq, ddq=ddq), timing
+        problem = check.summary() if not check.passed else (
+            f"samples leave the path by {deviation:.3g} rad (max_path_deviation "
+            f"{config.max_path_deviation:g} rad)"
+        )
+        problems.append(f"attempt {attempt} (speed_scale {speed:.3g}, accel_scale {accel:.3g}): {problem}")
+        logger.info("segment %d: %s; retrying slower", index, problems[-1])
+        speed *= config.attempt_shrink
+        accel *= config.attempt_shrink
+    raise TimeParameterizationError(
+        f"segment {index} ({seg.kind}, {seg.q.shape[0]} waypoints) could not be timed within the "
+        f"limits in {config.max_attempts} attempts:\n" + "\n".join(problems)
+    )
+
+
+def retime(path: JointPath, config: RetimeConfig | None = None) -> JointTrajectory:
+    """Time-parameterise a joint path at 1 kHz inside every FR3 limit.
+
+    Args:
+        path: the untimed path (segments join exactly; each starts and ends at rest).
+        config: retiming settings (defaults to ``RetimeConfig()``).
+
+    Returns:
+        The trajectory: one 1 kHz segment per path segment, each from rest to rest, with the
+        path's gripper actions between them. Its metadata holds the path's metadata plus
+        ``"retime"`` (settings, envelope and per-segment :class:`SegmentTiming`).
+
+    Raises:
+        TimeParameterizationError: if segments do not join, or a segment cannot be timed.
+    """
+    config = config or RetimeConfig()
+    env = config.envelope()
+    for i in range(1, len(path.segments)):
+        jump = float(np.max(np.abs(path.segments[i].q[0] - path.segments[i - 1].q[-1])))
+        if jump > _JOIN_TOLERANCE:
+            raise TimeParameterizationError(
+                f"path segment {i} starts {jump:.3g} rad away from where segment {i - 1} ends"
+            )
+    segments: list[TrajectorySegment] = []
+    timings: list[SegmentTiming] = []
+    for i, seg in enumerate(path.segments):
+        out, timing = retime_segment(seg, config, index=i)
+        if segments:  # join exactly: the path's ends are the same configuration
+            q = out.q.copy()
+            q[0] = segments[-1].q[-1]
+            out = TrajectorySegment(q=q, dq=out.dq, ddq=out.ddq)
+        segments.append(out)
+        timings.append(timing)
+    metadata = dict(path.metadata)
+    metadata["retime"] = {
+        "config": config.to_dict(),
+        "envelope": env.to_dict(),
+        "segments": [t.to_dict() for t in timings],
+    }
+    traj = JointTrajectory(
+        segments=tuple(segments),
+        gripper_actions=path.gripper_actions,
+        initial_gripper_width=path.initial_gripper_width,
+        metadata=metadata,
+    )
+    final = check_trajectory(traj, env)
+    if not final.passed:  # each segment passed on its own; only a join can fail here
+        raise TimeParameterizationError(f"retimed trajectory violates limits:\n{final.summary()}")
+    return traj

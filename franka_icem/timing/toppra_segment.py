@@ -1,0 +1,167 @@
+"""Time-optimal path following with toppra: the velocity- and acceleration-limited reference.
+
+toppra (reachability analysis on a grid along the path) finds the fastest timing of a geometric
+joint path under velocity and acceleration limits. It has no jerk limit and its acceleration
+steps between grid intervals, so its output is a *reference* that
+:mod:`franka_icem.timing.jerk_filter` turns into the commanded 1 kHz samples.
+"""
+
+from __future__ import annotations
+
+import logging
+from dataclasses import dataclass
+from typing import Any
+
+import numpy as np
+import toppra
+import toppra.algorithm
+import toppra.constraint
+from numpy.typing import NDArray
+
+from franka_icem.errors import TimeParameterizationError
+from franka_icem.joint_trajectory import SAMPLE_PERIOD
+from franka_icem.limits import ARM_JOINT_NAMES, FR3Limits
+
+__all__ = ["ToppraReference", "arc_length", "toppra_reference"]
+
+logger = logging.getLogger(__name__)
+
+Array = NDArray[np.float64]
+
+_DUPLICATE = 1e-10
+"""Waypoints closer than this [rad] to their predecessor are dropped before fitting the spline."""
+
+
+@dataclass(frozen=True)
+class ToppraReference:
+    """toppra's timing of a path: a C2 cubic spline q(t) from rest to rest.
+
+    Attributes:
+        spline: the time spline (a ``scipy.interpolate.CubicSpline`` with knots ``spline.x``
+            [s] and values (7,) [rad]); ``spline(t, nu)`` is the nu-th time derivative. Its
+            velocity is zero at both ends, its acceleration is not (toppra starts and stops at
+            full acceleration).
+        duration: [s] the spline's end time (not a multiple of 1 ms).
+        q_end: (7,) [rad] the path's last waypoint, exactly.
+        gridpoints: number of toppra gridpoints used.
+    """
+
+    spline: Any
+    duration: float
+    q_end: Array
+    gridpoints: int
+
+    def sample(self) -> tuple[Array, Array, Array]:
+        """The spline at t = k * 1 ms up to the end, the last row exactly at rest at ``q_end``.
+
+        Returns:
+            (q, dq, ddq), each (N, 7), N = ceil(duration / 1 ms) + 1.
+        """
+        n = int(np.ceil(self.duration / SAMPLE_PERIOD - 1e-9)) + 1
+        if self.duration == 0.0:
+            zero = np.zeros((1, 7))
+            return self.q_end[None, :].copy(), zero, zero.copy()
+        t = np.minimum(np.arange(n) * SAMPLE_PERIOD, self.duration)
+        q = np.asarray(self.spline(t), dtype=np.float64)
+        dq = np.asarray(self.spline(t, 1), dtype=np.float64)
+        ddq = np.asarray(self.spline(t, 2), dtype=np.float64)
+        q[-1] = self.q_end
+        dq[0] = dq[-1] = 0.0
+        ddq[-1] = 0.0
+        return q, dq, ddq
+
+
+def arc_length(q: Array) -> Array:
+    """(M,) [rad] cumulative joint-space (Euclidean) arc length of the waypoints ``q`` (M, 7)."""
+    steps = np.linalg.norm(np.diff(q, axis=0), axis=1)
+    return np.concatenate([[0.0], np.cumsum(steps)])
+
+
+def _stall_message(q_grid: Array, dq_ds: Array, lower: Array, upper: Array) -> str | None:
+    """Describe a grid point where the path must move a joint whose velocity bound is zero."""
+    blocked = ((dq_ds > 1e-9) & (upper <= 0.0)) | ((dq_ds < -1e-9) & (lower >= 0.0))
+    if not np.any(blocked):
+        return None
+    i, j = np.argwhere(blocked)[0]
+    return (
+        f"the path moves {ARM_JOINT_NAMES[j]} towards its position limit at q = {q_grid[i, j]:.4f} rad, "
+        "inside the zone where the FR3's position-dependent velocity limit is zero "
+        f"(bounds [{lower[i, j]:.3g}, {upper[i, j]:.3g}] rad/s); keep the IK further from the limit"
+    )
+
+
+def toppra_reference(
+    q: Array,
+    limits: FR3Limits,
+    *,
+    speed_scale: float,
+    accel_scale: float,
+    grid_step: float,
+    min_gridpoints: int,
+    max_gridpoints: int,
+) -> ToppraReference:
+    """Time-optimal timing of the joint path through ``q`` from rest to rest.
+
+    The path is a cubic spline through the waypoints, parameterised by joint-space arc length.
+    Constraints: ``speed_scale`` times the position-dependent velocity limit of ``limits``
+    (which includes ``dq_max``), evaluated at every gridpoint, and ``accel_scale * ddq_max``,
+    both with toppra's interpolation discretisation; the result is parameterised as a spline
+    (``ParametrizeSpline``).
+
+    Args:
+        q: (M, 7) [rad] waypoints, M >= 2.
+        limits: the limits to scale (the retiming envelope).
+        speed_scale: fraction of the velocity limits to plan with.
+        accel_scale: fraction of the acceleration limits to plan with.
+        grid_step: gridpoint spacing [rad of arc length].
+        min_gridpoints: fewest gridpoints.
+        max_gridpoints: most gridpoints.
+
+    Returns:
+        The reference timing.
+
+    Raises:
+        TimeParameterizationError: if toppra finds no feasible timing.
+    """
+    q = np.asarray(q, dtype=np.float64)
+    keep = np.concatenate([[True], np.linalg.norm(np.diff(q, axis=0), axis=1) > _DUPLICATE])
+    q = q[keep]
+    if q.shape[0] < 2:
+        return ToppraReference(spline=None, duration=0.0, q_end=q[0].copy(), gridpoints=0)
+    s = arc_length(q)
+    length = float(s[-1])
+    path = toppra.SplineInterpolator(s, q)
+    n_grid = int(np.clip(np.ceil(length / grid_step), min_gridpoints - 1, max_gridpoints - 1)) + 1
+    grid = np.linspace(0.0, length, n_grid)
+    q_grid = np.asarray(path(grid))
+    dq_ds = np.asarray(path(grid, 1))
+    lower, upper = limits.velocity_bounds(q_grid)
+    stall = _stall_message(q_grid, dq_ds, lower, upper)
+    if stall is not None:
+        raise TimeParameterizationError(stall)
+    vlim_grid = np.stack([lower * speed_scale, upper * speed_scale], axis=2)  # (G, 7, 2)
+
+    def vlim(x: float) -> Array:
+        i = int(np.clip(np.searchsorted(grid, x - 1e-12 * max(length, 1.0)), 0, n_grid - 1))
+        return vlim_grid[i]
+
+    constraints = [
+        toppra.constraint.JointVelocityConstraintVarying(vlim),
+        toppra.constraint.JointAccelerationConstraint(
+            limits.ddq_max * accel_scale,
+            discretization_scheme=toppra.constraint.DiscretizationType.Interpolation,
+        ),
+    ]
+    algo = toppra.algorithm.TOPPRA(
+        constraints, path, gridpoints=grid, parametrizer="ParametrizeSpline"
+    )
+    traj = algo.compute_trajectory(0.0, 0.0)
+    if traj is None:
+        raise TimeParameterizationError(
+            f"toppra found no feasible timing for a path of {q.shape[0]} waypoints "
+            f"({length:.4f} rad long) with speed_scale={speed_scale:g}, accel_scale={accel_scale:g}"
+        )
+    duration = float(traj.duration)
+    logger.debug("toppra: %d waypoints, %.4f rad, %d gridpoints, %.3f s", q.shape[0], length,
+                 n_grid, duration)
+    return ToppraReference(spline=traj.cspl, duration=duration, q_end=q[-1].copy(), gridpoints=n_grid)
