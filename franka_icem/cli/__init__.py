@@ -6,6 +6,7 @@ parses options into the library's config dataclasses and calls one library funct
 
 from __future__ import annotations
 
+from franka_icem.cli import ik as _ik  # noqa: F401  (registers commands)
 from franka_icem.cli import info as _info  # noqa: F401  (registers commands)
 from franka_icem.cli._app import app, main
 
