@@ -69,6 +69,9 @@ def build_ik_model(
     except (ValueError, OSError) as exc:
         raise ModelError(f"cannot read the FR3 MJCF {str(path)!r}: {exc}") from exc
     limits = config.limits()
+    for joint in spec.joints:  # the fingers are frozen in the IK; only the arm has limits
+        if joint.name not in ARM_JOINT_NAMES:
+            joint.limited = mujoco.mjtLimited.mjLIMITED_FALSE
     for i, name in enumerate(ARM_JOINT_NAMES):
         joint = spec.joint(name)
         if joint is None:
@@ -205,9 +208,13 @@ class MinkBackend:
         tol_p = cfg.convergence * cfg.tolerance_pos
         tol_r = cfg.convergence * cfg.tolerance_rot
         data = self.configuration.data
-        pos_err = rot_err = float("inf")
+        pos_err = float(np.linalg.norm(data.site_xpos[self._site] - position))
+        rot_err = orientation_error(data.site_xmat[self._site].reshape(3, 3), rotation)
         it = 0
-        for it in range(1, cfg.max_iterations + 1):  # noqa: B007
+        # a target already within the convergence band is not chased: plan jitter below it would
+        # otherwise drive large joint motion near singular configurations
+        while (pos_err > tol_p or rot_err > tol_r) and it < cfg.max_iterations:
+            it += 1
             try:
                 v = mink.solve_ik(
                     self.configuration, [self.frame_task, self.posture_task], cfg.step_dt,
@@ -221,8 +228,6 @@ class MinkBackend:
             rot = data.site_xmat[self._site].reshape(3, 3)
             pos_err = float(np.linalg.norm(pos - position))
             rot_err = orientation_error(rot, rotation)
-            if pos_err <= tol_p and rot_err <= tol_r:
-                break
         return IKStep(q=self.q, position=data.site_xpos[self._site].copy(),
                       position_error=pos_err, orientation_error=rot_err, iterations=it)
 

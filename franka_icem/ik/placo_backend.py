@@ -227,10 +227,14 @@ class PlacoBackend:
         self.frame_task.T_world_frame = target
         tol_p = cfg.convergence * cfg.tolerance_pos
         tol_r = cfg.convergence * cfg.tolerance_rot
-        pos_err = rot_err = float("inf")
-        pos = np.zeros(3)
+        pose = self.robot.get_T_world_frame(self.tcp_frame)
+        pos = np.array(pose[:3, 3])
+        pos_err = float(np.linalg.norm(pos - position))
+        rot_err = orientation_error(pose[:3, :3], rotation)
         it = 0
-        for it in range(1, cfg.max_iterations + 1):  # noqa: B007
+        # a target already within the convergence band is not chased (see MinkBackend.solve)
+        while (pos_err > tol_p or rot_err > tol_r) and it < cfg.max_iterations:
+            it += 1
             try:
                 self.solver.solve(True)
             except RuntimeError as exc:
@@ -240,8 +244,6 @@ class PlacoBackend:
             pos = pose[:3, 3]
             pos_err = float(np.linalg.norm(pos - position))
             rot_err = orientation_error(pose[:3, :3], rotation)
-            if pos_err <= tol_p and rot_err <= tol_r:
-                break
         return IKStep(q=self.q, position=np.array(pos), position_error=pos_err,
                       orientation_error=rot_err, iterations=it)
 

@@ -180,6 +180,13 @@ def _near_limits(q: Array, lo: Array, hi: Array, margin: float = 0.02) -> str:
     return ("; at its joint limit: " + ", ".join(near)) if near else ""
 
 
+def _near_obstacle(backend: IKBackend, q: Array, config: IKConfig) -> str:
+    dist, pair = backend.obstacle_distance(q)
+    if dist <= config.collision_margin + 2e-3:
+        return f"; held back by the obstacle constraint ({pair} {dist * 1e3:.1f} mm apart)"
+    return ""
+
+
 def _where(plan_index: float) -> tuple[int, str]:
     i = int(np.floor(plan_index + 1e-9))
     frac = plan_index - i
@@ -208,6 +215,7 @@ def _track_segment(
     p_prev = tcp[first].copy()
     out = _Tracked([q_prev.copy()], [p_prev.copy()], [float(first)], [], [])
     pos0, rot0 = backend.tcp_pose(q_prev)
+    pos_prev = pos0
     out.pos_err.append(float(np.linalg.norm(pos0 - p_prev)))
     out.rot_err.append(orientation_error(rot0, rotation))
     for i in range(first, last):
@@ -219,32 +227,34 @@ def _track_segment(
             idx = pending[0]
             p = a + (b - a) * (idx - i)
             step = backend.solve(p, rotation)
-            jump = np.abs(step.q - q_prev)
-            mid_pos, _ = backend.tcp_pose(0.5 * (step.q + q_prev))
-            mid_err = float(np.linalg.norm(mid_pos - 0.5 * (p + p_prev)))
-            too_far = float(np.max(jump)) > config.max_joint_step or mid_err > config.interpolation_tolerance
-            if too_far and np.linalg.norm(p - p_prev) > 2 * config.min_densify_step:
-                backend.reset(q_prev)
-                pending.appendleft(0.5 * (idx + idx_prev))
-                continue
             wp, where = _where(idx)
-            if too_far:
-                j = int(np.argmax(jump))
-                raise TrackingError(
-                    f"{where}: target {np.round(p, 4).tolist()} m needs a joint jump of "
-                    f"{jump[j]:.3f} rad in {ARM_JOINT_NAMES[j]} (max_joint_step "
-                    f"{config.max_joint_step} rad, midpoint error {mid_err * 1e3:.2f} mm) even "
-                    f"with targets {config.min_densify_step * 1e3:.2f} mm apart: the arm passes a "
-                    "singular configuration or flips its wrist",
-                    waypoint=wp,
-                )
             if step.position_error > config.tolerance_pos or step.orientation_error > config.tolerance_rot:
                 raise TrackingError(
                     f"{where}: target {np.round(p, 4).tolist()} m missed by "
                     f"{step.position_error * 1e3:.2f} mm and "
                     f"{np.rad2deg(step.orientation_error):.2f} deg after {step.iterations} "
                     f"iterations (tolerance {config.tolerance_pos * 1e3:g} mm, "
-                    f"{config.tolerance_rot_deg:g} deg){_near_limits(step.q, lo, hi)}",
+                    f"{config.tolerance_rot_deg:g} deg){_near_limits(step.q, lo, hi)}"
+                    f"{_near_obstacle(backend, step.q, config)}",
+                    waypoint=wp,
+                )
+            jump = np.abs(step.q - q_prev)
+            mid_pos, _ = backend.tcp_pose(0.5 * (step.q + q_prev))
+            mid_err = float(np.linalg.norm(mid_pos - 0.5 * (step.position + pos_prev)))
+            too_far = float(np.max(jump)) > config.max_joint_step or mid_err > config.interpolation_tolerance
+            if too_far and np.linalg.norm(p - p_prev) > 2 * config.min_densify_step:
+                backend.reset(q_prev)
+                pending.appendleft(0.5 * (idx + idx_prev))
+                continue
+            if too_far:
+                j = int(np.argmax(jump))
+                raise TrackingError(
+                    f"{where}: target {np.round(p, 4).tolist()} m needs a joint step of "
+                    f"{jump[j]:.3f} rad in {ARM_JOINT_NAMES[j]} (max_joint_step "
+                    f"{config.max_joint_step} rad; the joint-space midpoint misses the TCP path by "
+                    f"{mid_err * 1e3:.2f} mm, max {config.interpolation_tolerance * 1e3:g} mm) even "
+                    f"with targets {config.min_densify_step * 1e3:.2f} mm apart: the arm passes a "
+                    "singular configuration or flips its wrist",
                     waypoint=wp,
                 )
             violation = _limit_violation(step.q, lo, hi)
@@ -255,7 +265,7 @@ def _track_segment(
             out.index.append(idx)
             out.pos_err.append(step.position_error)
             out.rot_err.append(step.orientation_error)
-            q_prev, p_prev, idx_prev = step.q, p, idx
+            q_prev, p_prev, pos_prev, idx_prev = step.q, p, step.position, idx
             pending.popleft()
     return out
 

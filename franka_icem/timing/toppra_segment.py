@@ -132,7 +132,11 @@ def toppra_reference(
     length = float(s[-1])
     path = toppra.SplineInterpolator(s, q)
     n_grid = int(np.clip(np.ceil(length / grid_step), min_gridpoints - 1, max_gridpoints - 1)) + 1
-    grid = np.linspace(0.0, length, n_grid)
+    # the spline's second derivative is extreme at its knots: put gridpoints there as well
+    grid = np.union1d(np.linspace(0.0, length, n_grid), s)
+    grid = grid[np.concatenate([[True], np.diff(grid) > 1e-9 * max(length, 1.0)])]
+    grid[-1] = length
+    n_grid = grid.shape[0]
     q_grid = np.asarray(path(grid))
     dq_ds = np.asarray(path(grid, 1))
     lower, upper = limits.velocity_bounds(q_grid)
