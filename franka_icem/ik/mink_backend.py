@@ -43,12 +43,6 @@ OBSTACLE_PREFIX = "ik_obstacle_"
 """Name prefix of the obstacle geoms added to the IK model."""
 
 
-def _default_mjcf() -> Path:
-    from franka_icem.robot import fr3_mjcf_path
-
-    return Path(fr3_mjcf_path())
-
-
 def build_ik_model(
     config: IKConfig, obstacles: Sequence[BoxObstacle] = (), mjcf_path: str | Path | None = None,
 ) -> mujoco.MjModel:
@@ -63,11 +57,10 @@ def build_ik_model(
     Raises:
         ModelError: if the file cannot be read or compiled or lacks the FR3 joints or TCP site.
     """
-    path = Path(mjcf_path) if mjcf_path is not None else _default_mjcf()
-    try:
-        spec = mujoco.MjSpec.from_file(str(path))
-    except (ValueError, OSError) as exc:
-        raise ModelError(f"cannot read the FR3 MJCF {str(path)!r}: {exc}") from exc
+    from franka_icem.robot import load_fr3_spec
+
+    spec = load_fr3_spec(mjcf_path)
+    path = mjcf_path or "robots/fr3/fr3.xml"
     limits = config.limits()
     for joint in spec.joints:  # the fingers are frozen in the IK; only the arm has limits
         if joint.name not in ARM_JOINT_NAMES:

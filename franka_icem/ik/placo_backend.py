@@ -19,12 +19,15 @@ both backends solve the same problem.
 
 from __future__ import annotations
 
+import contextlib
 import json
 import logging
+import os
 import re
+import sys
 import tempfile
 import xml.etree.ElementTree as ET
-from collections.abc import Sequence
+from collections.abc import Iterator, Sequence
 from pathlib import Path
 
 import numpy as np
@@ -45,6 +48,25 @@ Array = NDArray[np.float64]
 
 TCP_FRAME = "fr3_tcp"
 OBSTACLE_PREFIX = "ik_obstacle_"
+
+
+@contextlib.contextmanager
+def _quiet_stderr() -> Iterator[None]:
+    """Silence C-level stderr: placo prints every colliding link pair of the neutral
+    configuration while it loads, before the collision pairs can be restricted."""
+    sys.stderr.flush()
+    try:
+        saved = os.dup(2)
+    except OSError:  # no real file descriptor 2
+        yield
+        return
+    try:
+        with open(os.devnull, "w") as null:
+            os.dup2(null.fileno(), 2)
+            yield
+    finally:
+        os.dup2(saved, 2)
+        os.close(saved)
 
 
 def _default_urdf() -> Path:
@@ -189,7 +211,8 @@ class PlacoBackend:
     def _load(self, text: str) -> placo.RobotWrapper:
         flags = 0 if self._pairs else placo.Flags.ignore_collisions
         try:
-            robot = placo.RobotWrapper("", flags, text)
+            with _quiet_stderr():
+                robot = placo.RobotWrapper("", flags, text)
         except (RuntimeError, ValueError) as exc:
             raise ModelError(f"placo cannot load the FR3 URDF: {exc}") from exc
         if self._pairs:
