@@ -22,9 +22,11 @@ Array = NDArray[np.float64]
 
 
 def orientation_error(rot: Array, target: Array) -> float:
-    """Geodesic angle [rad] between two rotation matrices (3, 3)."""
-    cos = (np.trace(target.T @ rot) - 1.0) / 2.0
-    return float(np.arccos(np.clip(cos, -1.0, 1.0)))
+    """Geodesic angle [rad] between two rotation matrices (3, 3), accurate near 0 and pi."""
+    e = target.T @ rot
+    sin = 0.5 * float(np.linalg.norm([e[2, 1] - e[1, 2], e[0, 2] - e[2, 0], e[1, 0] - e[0, 1]]))
+    cos = 0.5 * (float(np.trace(e)) - 1.0)
+    return float(np.arctan2(sin, cos))
 
 
 @dataclass(frozen=True)
@@ -65,13 +67,20 @@ class IKBackend(Protocol):
         """(7,) [rad] the current configuration (a copy)."""
         ...
 
-    def solve(self, position: Array, rotation: Array) -> IKStep:
+    def solve(self, position: Array, rotation: Array, avoid_obstacles: bool = True) -> IKStep:
         """Iterate from the current configuration towards the TCP pose until it is reached
         (``config.convergence`` of the tolerances) or ``config.max_iterations`` have run.
+
+        A target already within the convergence band is not chased (no iteration runs).
 
         Args:
             position: (3,) [m] target TCP position in the base frame.
             rotation: (3, 3) target TCP orientation in the base frame.
+            avoid_obstacles: whether the obstacle constraint is active (off only where the
+                iterations themselves are not executed, e.g. when seeking the first pose).
+
+        Raises:
+            IKError: if the solver finds no step.
         """
         ...
 

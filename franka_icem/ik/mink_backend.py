@@ -189,7 +189,7 @@ class MinkBackend:
         """(7,) [rad] the current arm configuration."""
         return np.asarray(self.configuration.q[self._qadr], dtype=np.float64).copy()
 
-    def solve(self, position: Array, rotation: Array) -> IKStep:
+    def solve(self, position: Array, rotation: Array, avoid_obstacles: bool = True) -> IKStep:
         """Iterate towards the TCP pose (see :class:`~franka_icem.ik.base.IKBackend`).
 
         Raises:
@@ -211,7 +211,8 @@ class MinkBackend:
             try:
                 v = mink.solve_ik(
                     self.configuration, [self.frame_task, self.posture_task], cfg.step_dt,
-                    cfg.solver, damping=cfg.damping, limits=self.limits,
+                    cfg.solver, damping=cfg.damping,
+                    limits=self.limits if avoid_obstacles else self.limits[:2],
                     constraints=self.constraints or None,
                 )
             except mink.NoSolutionFound as exc:

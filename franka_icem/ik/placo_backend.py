@@ -237,7 +237,7 @@ class PlacoBackend:
         """(7,) [rad] the current arm configuration."""
         return np.array([self.robot.get_joint(n) for n in self._joints], dtype=np.float64)
 
-    def solve(self, position: Array, rotation: Array) -> IKStep:
+    def solve(self, position: Array, rotation: Array, avoid_obstacles: bool = True) -> IKStep:
         """Iterate towards the TCP pose (see :class:`~franka_icem.ik.base.IKBackend`).
 
         Raises:
@@ -256,6 +256,9 @@ class PlacoBackend:
         rot_err = orientation_error(pose[:3, :3], rotation)
         it = 0
         # a target already within the convergence band is not chased (see MinkBackend.solve)
+        if self.collision is not None:
+            self.collision.configure("obstacles", "hard" if avoid_obstacles else "soft",
+                                     1.0 if avoid_obstacles else 0.0)
         while (pos_err > tol_p or rot_err > tol_r) and it < cfg.max_iterations:
             it += 1
             try:

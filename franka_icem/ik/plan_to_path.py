@@ -117,7 +117,8 @@ def gripper_events(plan: CartesianPlan, cfg: GripperConfig) -> tuple[bool, list[
 
     The hand starts closed when the twin's initial finger opening is below half the stroke,
     open otherwise. A command (> 0 open, <= 0 close) that differs from the current state and
-    holds for ``cfg.min_hold_steps`` steps is an event at the waypoint where it starts. A closing
+    holds for ``cfg.min_hold_steps`` steps (or until the plan ends) is an event at the waypoint
+    where it starts. A closing
     event grasps at the width the twin measured at the end of the closed interval (a ``move`` to
     0 when that is within ``epsilon_inner`` of closed); an opening event moves to ``open_width``.
 
@@ -134,7 +135,7 @@ def gripper_events(plan: CartesianPlan, cfg: GripperConfig) -> tuple[bool, list[
     while t < n:
         if commands[t] != closed:
             end = min(n, t + cfg.min_hold_steps)
-            if np.all(commands[t:end] == commands[t]) and end - t == cfg.min_hold_steps:
+            if np.all(commands[t:end] == commands[t]):  # held long enough, or until the end
                 closed = bool(commands[t])
                 changes.append((t, closed))
         t += 1
@@ -226,8 +227,12 @@ def _track_segment(
         while pending:
             idx = pending[0]
             p = a + (b - a) * (idx - i)
-            step = backend.solve(p, rotation)
             wp, where = _where(idx)
+            try:
+                step = backend.solve(p, rotation)
+            except IKError as exc:
+                raise TrackingError(f"{where}: target {np.round(p, 4).tolist()} m: {exc}",
+                                    waypoint=wp) from exc
             if step.position_error > config.tolerance_pos or step.orientation_error > config.tolerance_rot:
                 raise TrackingError(
                     f"{where}: target {np.round(p, 4).tolist()} m missed by "
@@ -272,8 +277,12 @@ def _track_segment(
 
 def _reach_first_pose(backend: IKBackend, target: Array, rotation: Array, config: IKConfig) -> Array:
     step = None
-    for _ in range(_START_ROUNDS):
-        step = backend.solve(target, rotation)
+    for _ in range(_START_ROUNDS):  # these iterations are not executed: no obstacle constraint
+        try:
+            step = backend.solve(target, rotation, avoid_obstacles=False)
+        except IKError as exc:
+            raise TrackingError(f"plan waypoint 0: target {np.round(target, 4).tolist()} m: {exc}",
+                                waypoint=0) from exc
         if step.position_error <= config.convergence * config.tolerance_pos and (
             step.orientation_error <= config.convergence * config.tolerance_rot
         ):
@@ -285,6 +294,14 @@ def _reach_first_pose(backend: IKBackend, target: Array, rotation: Array, config
             f"plan waypoint 0: the first pose, target {np.round(target, 4).tolist()} m, cannot be "
             f"reached from the start configuration: missed by {step.position_error * 1e3:.2f} mm "
             f"and {np.rad2deg(step.orientation_error):.2f} deg{_near_limits(step.q, lo, hi)}",
+            waypoint=0,
+        )
+    dist, pair = backend.obstacle_distance(step.q)
+    if dist < config.collision_margin:
+        raise TrackingError(
+            f"plan waypoint 0: at the first pose, target {np.round(target, 4).tolist()} m, the arm "
+            f"is {dist * 1e3:.1f} mm from an obstacle ({pair}; minimum "
+            f"{config.collision_margin * 1e3:g} mm)",
             waypoint=0,
         )
     return step.q
