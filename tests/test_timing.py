@@ -165,21 +165,6 @@ def test_moving_average_jerk_bound_and_derivatives() -> None:
     assert q.shape[0] == ref_q.shape[0] + round(window / SAMPLE_PERIOD)
 
 
-def test_ruckig_filter_backend_agrees_with_average() -> None:
-    q_path = random_path(np.random.default_rng(3), m=150, amplitude=0.6)
-    a, ta = retime_segment(_segment(q_path), RetimeConfig())
-    b, tb = retime_segment(_segment(q_path), RetimeConfig(jerk_filter="ruckig"))
-    for seg, cfg in ((a, RetimeConfig()), (b, RetimeConfig(jerk_filter="ruckig"))):
-        res = check_samples(seg.q, seg.dq, seg.ddq, cfg.envelope())
-        assert res.passed, res.summary()
-        _rest(seg)
-    # same path, same planning limits: durations within 10 % (both wrap the same toppra timing
-    # unless the ruckig filter needed a slower retry)
-    if tb.attempts == 1:
-        assert_allclose(tb.duration, ta.duration, rtol=0.1)
-    assert_allclose(b.q[-1], a.q[-1], atol=0)
-
-
 def test_straight_follow_and_ruckig_move_agree() -> None:
     """Two time-parameterisation backends on one straight path: toppra + jerk filter and ruckig."""
     goal = HOME_Q + np.array([0.5, 0.3, -0.4, 0.4, 0.6, -0.3, 1.0])
@@ -279,8 +264,8 @@ def test_retime_rejects_disjoint_segments() -> None:
 def test_config_validation() -> None:
     with pytest.raises(ConfigError, match="speed_scale"):
         RetimeConfig(speed_scale=0.0)
-    with pytest.raises(ConfigError, match="jerk_filter must be one of average, ruckig"):
-        RetimeConfig(jerk_filter="spline")  # type: ignore[arg-type]
+    with pytest.raises(ConfigError, match="attempt_shrink"):
+        RetimeConfig(attempt_shrink=1.0)
     assert RetimeConfig(margin=1.0, position_padding=0.0).envelope() is FR3_LIMITS
 
 

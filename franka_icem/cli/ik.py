@@ -131,9 +131,8 @@ def retime(
     margin: float = typer.Option(
         0.9, help="Safety factor (0, 1] of the envelope every sample must hold (FR3 limits x margin)."
     ),
-    jerk_filter: str = typer.Option("average", help="Jerk limiter: average or ruckig."),
 ) -> None:
-    """Time-parameterise a joint path at 1 kHz inside the FR3 limits (toppra + ruckig)."""
+    """Time-parameterise a joint path at 1 kHz inside the FR3 limits (toppra, jerk filter, ruckig)."""
     from franka_icem.joint_path import load_joint_path
     from franka_icem.joint_trajectory import save_trajectory_json
     from franka_icem.timing import RetimeConfig, check_trajectory
@@ -141,7 +140,7 @@ def retime(
 
     path = load_joint_path(path_file)
     config = RetimeConfig(speed_scale=speed_scale, accel_scale=accel_scale, jerk_scale=jerk_scale,
-                          margin=margin, jerk_filter=jerk_filter)  # type: ignore[arg-type]
+                          margin=margin)
     traj = retime_path(path, config)
     out = output or path_file.with_name(_stem(path_file) + ".traj.json")
     save_trajectory_json(traj, out)

@@ -3,17 +3,13 @@
 from __future__ import annotations
 
 from dataclasses import dataclass
-from typing import Literal
 
 import numpy as np
 
 from franka_icem.errors import ConfigError
 from franka_icem.limits import FR3_LIMITS, FR3Limits
 
-__all__ = ["JERK_FILTERS", "RetimeConfig"]
-
-JERK_FILTERS = ("average", "ruckig")
-"""Available jerk filters (see :mod:`franka_icem.timing.jerk_filter`)."""
+__all__ = ["RetimeConfig"]
 
 
 def _fraction(name: str, value: float) -> None:
@@ -37,8 +33,8 @@ class RetimeConfig:
       leaves it and the sample checker tests against it;
     * the *planning* limits: the envelope's velocity, acceleration and jerk multiplied by
       ``speed_scale``, ``accel_scale`` and ``jerk_scale``. toppra and the ruckig moves plan with
-      them, so the jerk filter has headroom inside the envelope to smooth toppra's acceleration
-      steps without lagging behind the path.
+      them; the jerk filter keeps velocity and acceleration within what toppra planned and
+      enforces the jerk limit.
 
     Attributes:
         speed_scale: fraction (0, 1] of the envelope's velocity limits (including the
@@ -51,12 +47,8 @@ class RetimeConfig:
         grid_step: toppra gridpoint spacing along the path [rad of joint-space arc length].
         min_gridpoints: fewest toppra gridpoints per segment.
         max_gridpoints: most toppra gridpoints per segment (longer paths get a coarser grid).
-        jerk_filter: how toppra's reference is made jerk-limited: ``"average"`` (sliding time
-            average with the shortest window that holds the jerk limit) or ``"ruckig"``
-            (ruckig's online filter).
-        max_window: [s] longest averaging window of the ``"average"`` filter.
-        filter_lookahead: look-ahead [s] of the ``"ruckig"`` filter: at each 1 ms step it plans
-            a jerk-limited motion that reaches the toppra reference state this far ahead.
+        max_window: [s] longest sliding-average window of the jerk filter
+            (:func:`franka_icem.timing.jerk_filter.moving_average`).
         max_path_deviation: largest joint-space distance [rad] (Euclidean over the 7 joints)
             allowed between a filtered sample and the toppra reference path; 3e-4 rad moves the
             FR3's TCP by well under 0.5 mm.
@@ -76,9 +68,7 @@ class RetimeConfig:
     grid_step: float = 0.004
     min_gridpoints: int = 50
     max_gridpoints: int = 6000
-    jerk_filter: Literal["average", "ruckig"] = "average"
     max_window: float = 0.2
-    filter_lookahead: float = 0.010
     max_path_deviation: float = 3e-4
     max_attempts: int = 4
     attempt_shrink: float = 0.75
@@ -87,12 +77,7 @@ class RetimeConfig:
     def __post_init__(self) -> None:
         for name in ("speed_scale", "accel_scale", "jerk_scale", "margin"):
             _fraction(name, getattr(self, name))
-        if self.jerk_filter not in JERK_FILTERS:
-            raise ConfigError(
-                f"jerk_filter must be one of {', '.join(JERK_FILTERS)}, got {self.jerk_filter!r}"
-            )
-        for name in ("grid_step", "max_window", "filter_lookahead", "max_path_deviation",
-                     "straight_tolerance"):
+        for name in ("grid_step", "max_window", "max_path_deviation", "straight_tolerance"):
             _positive(name, getattr(self, name))
         if not (np.isfinite(self.position_padding) and self.position_padding >= 0.0):
             raise ConfigError(f"position_padding must be >= 0 [rad], got {self.position_padding!r}")
@@ -105,10 +90,6 @@ class RetimeConfig:
             raise ConfigError(f"max_attempts must be >= 1, got {self.max_attempts}")
         if not (np.isfinite(self.attempt_shrink) and 0.0 < self.attempt_shrink < 1.0):
             raise ConfigError(f"attempt_shrink must lie in (0, 1), got {self.attempt_shrink!r}")
-        if self.filter_lookahead < 0.001:
-            raise ConfigError(
-                f"filter_lookahead must be at least one sample (0.001 s), got {self.filter_lookahead!r}"
-            )
 
     def envelope(self) -> FR3Limits:
         """The limits every sample must hold: ``FR3_LIMITS.with_margin(margin, position_padding)``."""

@@ -1,39 +1,36 @@
 """Jerk limitation of toppra's reference at the 1 kHz samples.
 
 toppra limits velocity and acceleration but not jerk, and its acceleration steps from zero to
-full at the start and back at the end. Two filters turn its reference into a jerk-limited motion
-from rest to rest:
+full at the start and back at the end. :func:`moving_average` turns its reference into a
+jerk-limited motion from rest to rest: the reference q(t), held at rest before its start and
+after its end, is averaged over a sliding time window of width W,
+``q_W(t) = 1/W * integral_{t-W}^{t} q(tau) dtau``. Then ``dq_W(t) = (q(t) - q(t-W)) / W``,
+``ddq_W(t) = (dq(t) - dq(t-W)) / W`` and ``dddq_W(t) = (ddq(t) - ddq(t-W)) / W``, all exact.
+Velocity, acceleration and position stay inside the range the reference takes over the window,
+the jerk is at most ``max |ddq(t) - ddq(t-W)| / W``, and W is the smallest whole number of
+milliseconds for which that is within the limit. The motion lasts W longer than the reference and
+deviates from the path by about ``(|dq| W)^2 * curvature / 24``.
 
-* :func:`moving_average` (the default): the reference q(t), held at rest before its start and
-  after its end, is averaged over a sliding time window of width W,
-  ``q_W(t) = 1/W * integral_{t-W}^{t} q(tau) dtau``. Then ``dq_W(t) = (q(t) - q(t-W)) / W``,
-  ``ddq_W(t) = (dq(t) - dq(t-W)) / W`` and ``dddq_W(t) = (ddq(t) - ddq(t-W)) / W``, all exact.
-  Velocity, acceleration and position stay inside the range the reference takes over the
-  window, the jerk is at most ``max |ddq(t) - ddq(t-W)| / W``, and W is the smallest whole
-  number of milliseconds for which that is within the limit. The motion lasts W longer than the
-  reference and deviates from the path by about ``(|dq| W)^2 * curvature / 24``.
-* :func:`ruckig_filter`: ruckig's online trajectory generation once per sample, aiming at the
-  reference state a look-ahead ahead. It holds every limit exactly, but when the reference's
-  jerk is well above the limit its synchronised profiles can drift off the path by centiradians
-  (measured on random 7-DoF paths), so the caller must check the deviation.
+Why not ruckig's online filter on the reference (tried first): run once per 1 ms sample and aimed
+at the reference state 10 ms ahead, it holds every limit, but where toppra's jerk exceeds the
+limit its synchronised profiles drifted up to 0.04-0.1 rad off the path on random 7-DoF paths,
+and on the 1000-step benchmark plan ruckig 0.19 raised a synchronisation error. It also costs a
+Python-level call per sample (about 20-30 us), while the average is vectorised.
 """
 
 from __future__ import annotations
 
 import numpy as np
-import ruckig
 from numpy.typing import NDArray
 
 from franka_icem.errors import TimeParameterizationError
 from franka_icem.joint_trajectory import SAMPLE_PERIOD
 from franka_icem.timing.toppra_segment import ToppraReference
 
-__all__ = ["moving_average", "path_deviation", "ruckig_filter"]
+__all__ = ["moving_average", "path_deviation"]
 
 Array = NDArray[np.float64]
 
-_TARGET_SHRINK = 0.999
-"""Targets are clipped to this fraction of the filter's limits so that ruckig accepts them."""
 _JERK_SLACK = 1e-6
 """Relative slack kept below the jerk limit when choosing the averaging window."""
 
@@ -124,104 +121,6 @@ def moving_average(
     dq[0] = dq[-1] = 0.0
     ddq[0] = ddq[-1] = 0.0
     return q, dq, ddq, window
-
-
-def ruckig_filter(
-    ref_q: Array,
-    ref_dq: Array,
-    ref_ddq: Array,
-    *,
-    max_velocity: Array,
-    max_acceleration: Array,
-    max_jerk: Array,
-    lookahead: float,
-    max_extra_time: float = 2.0,
-) -> tuple[Array, Array, Array]:
-    """Filter a 1 kHz reference into a jerk-limited rest-to-rest motion with ruckig.
-
-    Args:
-        ref_q: (N, 7) [rad] reference positions, one row per 1 ms.
-        ref_dq: (N, 7) [rad/s] reference velocities.
-        ref_ddq: (N, 7) [rad/s^2] reference accelerations.
-        max_velocity: (7,) [rad/s] velocity limit the output holds.
-        max_acceleration: (7,) [rad/s^2] acceleration limit the output holds.
-        max_jerk: (7,) [rad/s^3] jerk limit the output holds.
-        lookahead: [s] how far ahead on the reference each step aims.
-        max_extra_time: [s] how much longer than the reference the output may take to come to
-            rest at the reference's end before this fails.
-
-    Returns:
-        (q, dq, ddq), each (N', 7), N' >= N: starts at ``ref_q[0]`` at rest and ends exactly at
-        ``ref_q[-1]`` at rest.
-
-    Raises:
-        TimeParameterizationError: if ruckig fails or the output does not come to rest in time.
-    """
-    n = ref_q.shape[0]
-    if n == 1:
-        zero = np.zeros((1, 7))
-        return ref_q.copy(), zero, zero.copy()
-    horizon = max(1, round(lookahead / SAMPLE_PERIOD))
-    vmax = np.asarray(max_velocity, dtype=np.float64)
-    amax = np.asarray(max_acceleration, dtype=np.float64)
-    tq = ref_q.tolist()
-    tv = np.clip(ref_dq, -_TARGET_SHRINK * vmax, _TARGET_SHRINK * vmax).tolist()
-    ta = np.clip(ref_ddq, -_TARGET_SHRINK * amax, _TARGET_SHRINK * amax).tolist()
-    tv[-1] = [0.0] * 7
-    ta[-1] = [0.0] * 7
-
-    otg = ruckig.Ruckig(7, SAMPLE_PERIOD)
-    inp = ruckig.InputParameter(7)
-    out = ruckig.OutputParameter(7)
-    inp.max_velocity = vmax.tolist()
-    inp.max_acceleration = amax.tolist()
-    inp.max_jerk = np.asarray(max_jerk, dtype=np.float64).tolist()
-    inp.current_position = tq[0]
-    inp.current_velocity = [0.0] * 7
-    inp.current_acceleration = [0.0] * 7
-
-    q_out = [tq[0]]
-    v_out = [[0.0] * 7]
-    a_out = [[0.0] * 7]
-    limit = n + round(max_extra_time / SAMPLE_PERIOD)
-    working, finished = ruckig.Result.Working, ruckig.Result.Finished
-    k = 1
-    while True:
-        target = min(k - 1 + horizon, n - 1)
-        inp.target_position = tq[target]
-        inp.target_velocity = tv[target]
-        inp.target_acceleration = ta[target]
-        inp.minimum_duration = (target - k + 1) * SAMPLE_PERIOD
-        try:
-            result = otg.update(inp, out)
-        except ruckig.RuckigError as exc:
-            raise TimeParameterizationError(f"jerk filter failed at sample {k}: {exc}") from exc
-        if result != working and result != finished:
-            raise TimeParameterizationError(f"jerk filter failed at sample {k}: ruckig returned {result}")
-        q_out.append(out.new_position)
-        v_out.append(out.new_velocity)
-        a_out.append(out.new_acceleration)
-        out.pass_to_input(inp)
-        if target == n - 1 and result == finished:
-            break
-        k += 1
-        if k > limit:
-            raise TimeParameterizationError(
-                f"jerk filter did not come to rest within {max_extra_time} s after the reference "
-                f"({n} samples)"
-            )
-    q = np.asarray(q_out, dtype=np.float64)
-    dq = np.asarray(v_out, dtype=np.float64)
-    ddq = np.asarray(a_out, dtype=np.float64)
-    end_error = float(np.max(np.abs(q[-1] - ref_q[-1])))
-    if end_error > 1e-8 or np.max(np.abs(dq[-1])) > 1e-8 or np.max(np.abs(ddq[-1])) > 1e-6:
-        raise TimeParameterizationError(
-            f"jerk filter ended {end_error:.3g} rad from the path's end, not at rest"
-        )
-    q[-1] = ref_q[-1]
-    dq[-1] = 0.0
-    ddq[-1] = 0.0
-    return q, dq, ddq
 
 
 def path_deviation(q: Array, ref_q: Array, window: int) -> Array:

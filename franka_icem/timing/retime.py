@@ -6,8 +6,9 @@ Per arm segment:
   first pose) are planned by ruckig from rest to rest along the straight joint-space line, with
   velocity, acceleration and jerk limits;
 * ``"follow"`` segments are timed by toppra along the spline through their waypoints (velocity
-  including the position-dependent limit, and acceleration), then passed through the ruckig jerk
-  filter at 1 kHz, which enforces the jerk limit and zero velocity and acceleration at both ends.
+  including the position-dependent limit, and acceleration), then jerk-limited at 1 kHz by a
+  sliding time average (:mod:`franka_icem.timing.jerk_filter`), which also brings velocity and
+  acceleration to zero at both ends.
 
 Every segment is then checked sample by sample (:func:`franka_icem.timing.check.check_samples`)
 against the envelope, and a follow segment's samples must stay within ``max_path_deviation`` of
@@ -31,7 +32,7 @@ from franka_icem.joint_trajectory import SAMPLE_PERIOD, JointTrajectory, Traject
 from franka_icem.limits import ARM_JOINT_NAMES, FR3Limits
 from franka_icem.timing.check import SampleCheck, check_samples, check_trajectory
 from franka_icem.timing.config import RetimeConfig
-from franka_icem.timing.jerk_filter import moving_average, path_deviation, ruckig_filter
+from franka_icem.timing.jerk_filter import moving_average, path_deviation
 from franka_icem.timing.ruckig_move import ruckig_move
 from franka_icem.timing.toppra_segment import toppra_reference
 
@@ -125,16 +126,9 @@ def _attempt(
             seg.q, env, speed_scale=speed, accel_scale=accel, grid_step=config.grid_step,
             min_gridpoints=config.min_gridpoints, max_gridpoints=config.max_gridpoints,
         )
-        ref_q, ref_dq, ref_ddq = ref.sample()
-        if config.jerk_filter == "average":
-            q, dq, ddq, width = moving_average(ref, max_jerk=jerk, max_window=config.max_window)
-            window = round(width / SAMPLE_PERIOD) + 2  # the average lags the reference by W / 2
-        else:
-            q, dq, ddq = ruckig_filter(
-                ref_q, ref_dq, ref_ddq, max_velocity=env.dq_max, max_acceleration=env.ddq_max,
-                max_jerk=jerk, lookahead=config.filter_lookahead,
-            )
-            window = 4 * max(1, round(config.filter_lookahead / SAMPLE_PERIOD))
+        ref_q, _, _ = ref.sample()
+        q, dq, ddq, width = moving_average(ref, max_jerk=jerk, max_window=config.max_window)
+        window = round(width / SAMPLE_PERIOD) + 2  # the average lags the reference by W / 2
         deviation = float(np.max(path_deviation(q, ref_q, window)))
     return q, dq, ddq, deviation, check_samples(q, dq, ddq, env, segment=index)
 
