@@ -149,7 +149,9 @@ def test_backends_agree(task: str) -> None:
     b, _ = converted(task, "placo")
     assert len(a.segments) == len(b.segments)
     for sa, sb in zip(a.segments, b.segments, strict=True):
-        assert_allclose(sa.q[-1], sb.q[-1], atol=5e-3)
+        assert_allclose(sa.q[-1], sb.q[-1], atol=1e-3)
+        if sa.q.shape == sb.q.shape:  # same refinement: compare every waypoint (measured <= 2e-4)
+            assert_allclose(sa.q, sb.q, atol=1e-3)
     ra, rb = a.metadata["ik"]["tracking"], b.metadata["ik"]["tracking"]
     assert_allclose(ra["max_position_error_m"], rb["max_position_error_m"], atol=3e-4)
 

@@ -65,7 +65,7 @@ class RetimeConfig:
     jerk_scale: float = 0.5
     margin: float = 0.9
     position_padding: float = 0.02
-    grid_step: float = 0.004
+    grid_step: float = 0.002
     min_gridpoints: int = 50
     max_gridpoints: int = 6000
     max_window: float = 0.2

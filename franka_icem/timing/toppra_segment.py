@@ -145,9 +145,13 @@ def toppra_reference(
         raise TimeParameterizationError(stall)
     vlim_grid = np.stack([lower * speed_scale, upper * speed_scale], axis=2)  # (G, 7, 2)
 
-    def vlim(x: float) -> Array:
-        i = int(np.clip(np.searchsorted(grid, x - 1e-12 * max(length, 1.0)), 0, n_grid - 1))
-        return vlim_grid[i]
+    by_point = {float(g): vlim_grid[i] for i, g in enumerate(grid)}
+
+    def vlim(x: float) -> Array:  # toppra asks at the gridpoints; anything else: the next one
+        found = by_point.get(float(x))
+        if found is not None:
+            return found
+        return vlim_grid[min(int(np.searchsorted(grid, x)), n_grid - 1)]
 
     constraints = [
         toppra.constraint.JointVelocityConstraintVarying(vlim),
