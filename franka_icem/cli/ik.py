@@ -146,7 +146,7 @@ def retime(
     save_trajectory_json(traj, out)
     check = check_trajectory(traj, config.envelope())
     table = Table(title="trajectory (1 kHz)")
-    for col in ("segment", "kind", "samples", "duration [s]", "attempts"):
+    for col in ("segment", "kind", "samples", "duration (s)", "attempts"):
         table.add_column(col)
     for seg in traj.metadata["retime"]["segments"]:
         table.add_row(str(seg["index"]), seg["kind"], str(seg["num_samples"]), f"{seg['duration']:.3f}",

@@ -276,18 +276,14 @@ def _track_segment(
 
 
 def _reach_first_pose(backend: IKBackend, target: Array, rotation: Array, config: IKConfig) -> Array:
-    step = None
     for _ in range(_START_ROUNDS):  # these iterations are not executed: no obstacle constraint
         try:
             step = backend.solve(target, rotation, avoid_obstacles=False)
         except IKError as exc:
             raise TrackingError(f"plan waypoint 0: target {np.round(target, 4).tolist()} m: {exc}",
                                 waypoint=0) from exc
-        if step.position_error <= config.convergence * config.tolerance_pos and (
-            step.orientation_error <= config.convergence * config.tolerance_rot
-        ):
+        if step.iterations < config.max_iterations:  # converged (or was already there)
             break
-    assert step is not None
     if step.position_error > config.tolerance_pos or step.orientation_error > config.tolerance_rot:
         lo, hi = config.joint_bounds()
         raise TrackingError(
