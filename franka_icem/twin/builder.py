@@ -226,8 +226,8 @@ def add_environment(spec: mujoco.MjSpec, cfg: TwinConfig, n_goals: int | None = 
         marker = cfg.objects[k] if k < cfg.n_objects else None
         _add_goal_marker(world, k, marker, [t.center[0], t.center[1], top + 0.3])
     target = np.array([0.5 * (cfg.gripper.bounds_low[0] + cfg.gripper.bounds_high[0]),
-                       0.5 * (cfg.gripper.bounds_low[1] + cfg.gripper.bounds_high[1]), top + 0.08])
-    eye = target + np.array([0.85, -0.75, 0.6])
+                       0.5 * (cfg.gripper.bounds_low[1] + cfg.gripper.bounds_high[1]), top + 0.2])
+    eye = target + np.array([1.1, -0.9, 0.95])
     world.add_camera(name="overview", pos=eye.tolist(), quat=_look_at_quat(eye, target), fovy=45.0)
     eye_top = target + np.array([0.001, 0.0, 1.5])
     world.add_camera(name="top", pos=eye_top.tolist(), quat=_look_at_quat(eye_top, target), fovy=45.0)
