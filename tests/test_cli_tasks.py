@@ -58,3 +58,32 @@ def test_show_bad_twin_file_reports_the_field(tmp_path: Path) -> None:
     proc = _show("--twin", str(bad), "-o", str(tmp_path / "x.png"))
     assert proc.returncode == 2
     assert "objects[0].mass" in proc.stderr + proc.stdout
+
+
+def test_every_task_renders_in_twin_and_fr3_scene(tmp_path: Path) -> None:
+    script = (
+        "from franka_icem.tasks import TASK_NAMES\n"
+        "from franka_icem.twin import default_twin\n"
+        "from franka_icem.twin.render import RenderConfig, render_scene\n"
+        "for name in TASK_NAMES:\n"
+        "    for fr3 in (False, True):\n"
+        "        img = render_scene(default_twin(name), RenderConfig(fr3=fr3, width=64, height=48))\n"
+        "        assert img.shape == (48, 64, 3) and img.std() > 5, (name, fr3)\n"
+        "print('ok')\n"
+    )
+    env = {**os.environ, "MUJOCO_GL": os.environ.get("MUJOCO_GL", "egl")}
+    proc = subprocess.run([sys.executable, "-c", script], cwd=ROOT, env=env, capture_output=True,
+                          text=True, timeout=300)
+    if proc.returncode != 0 and "OpenGL" in proc.stderr:
+        pytest.skip(f"no offscreen OpenGL here: {proc.stderr.strip()[-200:]}")
+    assert proc.returncode == 0 and proc.stdout.strip() == "ok", proc.stderr
+
+
+def test_resolve_twin() -> None:
+    from franka_icem.errors import ConfigError
+    from franka_icem.twin.config import resolve_twin
+
+    assert resolve_twin("push", None).task == "push"
+    assert resolve_twin(None, ROOT / "scenes" / "stack.toml").task == "stack"
+    with pytest.raises(ConfigError, match="give --task"):
+        resolve_twin(None, None)

@@ -8,35 +8,12 @@ os.environ.setdefault("MUJOCO_GL", "egl")  # offscreen rendering without a displ
 
 import json
 from pathlib import Path
-from typing import TYPE_CHECKING, Annotated
+from typing import Annotated
 
 import typer
 from rich.table import Table
 
 from franka_icem.cli._app import app, console, handle_errors
-from franka_icem.errors import ConfigError
-
-if TYPE_CHECKING:
-    from franka_icem.twin.config import TwinConfig
-
-
-def resolve_twin(task: str | None, twin: Path | None) -> TwinConfig:
-    """The twin description for ``--task`` / ``--twin``: the user's file or the task's default.
-
-    Raises:
-        ConfigError: if neither is given, or the file is for another task.
-    """
-    from franka_icem.twin.config import default_twin, load_twin
-
-    if twin is not None:
-        cfg = load_twin(twin)
-        if task is not None and task != cfg.task:
-            raise ConfigError(f"--task {task!r} does not match the twin file {str(twin)!r}, which is for "
-                              f"task {cfg.task!r}")
-        return cfg
-    if task is None:
-        raise ConfigError("give --task (and optionally --twin FILE)")
-    return default_twin(task)
 
 
 @app.command("tasks")
@@ -78,6 +55,7 @@ def show_command(
     height: Annotated[int, typer.Option("--height", help="Image height in pixels.")] = 720,
 ) -> None:
     """Render a task's scene offscreen, to check that the twin matches the real table."""
+    from franka_icem.twin.config import resolve_twin
     from franka_icem.twin.render import RenderConfig, render_scene, write_png
 
     cfg = resolve_twin(task, twin)

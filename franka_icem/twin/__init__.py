@@ -22,6 +22,7 @@ from franka_icem.twin.config import (
     default_twin,
     load_twin,
     parse_twin,
+    resolve_twin,
 )
 from franka_icem.twin.env import STATE_SPEC, TwinEnv
 
@@ -44,4 +45,5 @@ __all__ = [
     "default_twin",
     "load_twin",
     "parse_twin",
+    "resolve_twin",
 ]

@@ -41,6 +41,7 @@ __all__ = [
     "default_twin",
     "load_twin",
     "parse_twin",
+    "resolve_twin",
 ]
 
 Array = NDArray[np.float64]
@@ -742,6 +743,27 @@ def default_twin(task_name: str) -> TwinConfig:
     if task_name not in TASK_NAMES:
         raise ConfigError(f"unknown task {task_name!r}; valid tasks: {', '.join(TASK_NAMES)}")
     return load_twin(scenes_dir() / f"{task_name}.toml")
+
+
+def resolve_twin(task: str | None, twin: str | Path | None) -> TwinConfig:
+    """The twin for a ``--task`` / ``--twin FILE`` pair of options: the file, else the default.
+
+    Args:
+        task: task name, or ``None`` to take the file's.
+        twin: a twin file, or ``None`` for ``scenes/<task>.toml``.
+
+    Raises:
+        ConfigError: if neither is given, or the file is for another task than ``task``.
+    """
+    if twin is not None:
+        cfg = load_twin(twin)
+        if task is not None and task != cfg.task:
+            raise ConfigError(f"--task {task!r} does not match the twin file {str(twin)!r}, which is "
+                              f"for task {cfg.task!r}")
+        return cfg
+    if task is None:
+        raise ConfigError("give --task (and optionally --twin FILE)")
+    return default_twin(task)
 
 
 # --------------------------------------------------------------------------------------------
