@@ -53,13 +53,16 @@ def show_command(
     camera: Annotated[str, typer.Option("--camera", help="Camera: overview or top.")] = "overview",
     width: Annotated[int, typer.Option("--width", help="Image width in pixels.")] = 960,
     height: Annotated[int, typer.Option("--height", help="Image height in pixels.")] = 720,
+    workspace: Annotated[bool, typer.Option(
+        "--workspace", help="Draw the twin's TCP workspace box (the slide ranges).")] = False,
 ) -> None:
     """Render a task's scene offscreen, to check that the twin matches the real table."""
     from franka_icem.twin.config import resolve_twin
     from franka_icem.twin.render import RenderConfig, render_scene, write_png
 
     cfg = resolve_twin(task, twin)
-    rc = RenderConfig(seed=seed, fr3=fr3, camera=camera, width=width, height=height)
+    rc = RenderConfig(seed=seed, fr3=fr3, camera=camera, width=width, height=height,
+                      show_workspace=workspace)
     path = write_png(render_scene(cfg, rc), output)
     source = cfg.source if cfg.source is not None else "(built in)"
     console.print(f"{'FR3' if fr3 else 'twin'} scene of task [bold]{cfg.task}[/] from {source}, "

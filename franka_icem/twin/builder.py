@@ -323,13 +323,10 @@ def build_fr3_scene_spec(cfg: TwinConfig) -> mujoco.MjSpec:
     goal markers, cameras and lights come from :func:`add_environment`, as in the twin.
 
     Raises:
-        ModelError: if the FR3 model (``franka_icem.robot.load_fr3_spec``) is not available.
+        ModelError: if the FR3 model files (``robots/fr3``) are missing or do not parse.
     """
-    try:
-        from franka_icem.robot import load_fr3_spec  # type: ignore[attr-defined,unused-ignore]
-    except ImportError as exc:
-        raise ModelError("the FR3 model is not available (franka_icem.robot.load_fr3_spec); "
-                         "the FR3 scene needs robots/fr3") from exc
+    from franka_icem.robot import load_fr3_spec
+
     spec: mujoco.MjSpec = load_fr3_spec()
     spec.modelname = f"fr3_{cfg.task}"
     # keep the arm model's own physics options (its servos are tuned for its timestep)

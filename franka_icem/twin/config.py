@@ -25,6 +25,7 @@ import numpy as np
 from numpy.typing import NDArray
 
 from franka_icem.errors import ConfigError
+from franka_icem.gripper import HAND_MAX_WIDTH
 from franka_icem.paths import scenes_dir
 
 __all__ = [
@@ -53,8 +54,6 @@ OBJECT_SHAPES: tuple[str, ...] = ("box", "cylinder")
 """Object primitives: ``box`` (size = x, y, z edge lengths) and ``cylinder`` (size = diameter,
 diameter, height; the two diameters must be equal)."""
 
-HAND_MAX_WIDTH = 0.08
-"""Franka Hand stroke [m]; the twin gripper's finger opening lies in [0, HAND_MAX_WIDTH]."""
 
 _PALETTE: tuple[Rgba, ...] = (
     (0.85, 0.20, 0.18, 1.0),

@@ -25,6 +25,7 @@ import numpy as np
 from numpy.typing import NDArray
 
 from franka_icem.errors import ConfigError
+from franka_icem.gripper import HAND_MAX_WIDTH
 from franka_icem.tasks import Episode, StateBatch, Task, get_task
 from franka_icem.twin.builder import (
     GOAL_PREFIX,
@@ -34,7 +35,7 @@ from franka_icem.twin.builder import (
     build_twin_spec,
     compile_spec,
 )
-from franka_icem.twin.config import HAND_MAX_WIDTH, TwinConfig
+from franka_icem.twin.config import TwinConfig
 
 __all__ = ["STATE_SPEC", "TwinEnv"]
 

@@ -39,11 +39,13 @@ class RenderConfig:
         fr3: render the FR3 scene (arm at its ``home`` keyframe) instead of the twin.
         camera: one of :data:`CAMERAS`.
         width, height: image size [px] (at most 1600 x 1200).
+        show_workspace: draw the twin's TCP workspace box (the ``workspace`` site, twin only).
     """
 
     seed: int = 0
     fr3: bool = False
     camera: str = "overview"
+    show_workspace: bool = False
     width: int = 960
     height: int = 720
 
@@ -96,8 +98,12 @@ def render_scene(cfg: TwinConfig, render: RenderConfig | None = None) -> NDArray
     except Exception as exc:  # MuJoCo raises several types when no GL context can be created
         raise ModelError(f"cannot create an offscreen OpenGL context ({exc}); set MUJOCO_GL=egl "
                          "(or osmesa) before starting Python") from exc
+    option = mujoco.MjvOption()
+    option.sitegroup[3] = 1 if rc.show_workspace else 0
     try:
-        renderer.update_scene(data, camera=rc.camera)
+        renderer.update_scene(data, camera=rc.camera, scene_option=option)
+        if rc.show_workspace:  # a translucent box would still cast a full shadow
+            renderer.scene.flags[mujoco.mjtRndFlag.mjRND_SHADOW] = 0
         image = np.array(renderer.render(), dtype=np.uint8)
     finally:
         renderer.close()
