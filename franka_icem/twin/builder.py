@@ -226,8 +226,8 @@ def add_environment(spec: mujoco.MjSpec, cfg: TwinConfig, n_goals: int | None = 
         marker = cfg.objects[k] if k < cfg.n_objects else None
         _add_goal_marker(world, k, marker, [t.center[0], t.center[1], top + 0.3])
     target = np.array([0.5 * (cfg.gripper.bounds_low[0] + cfg.gripper.bounds_high[0]),
-                       0.5 * (cfg.gripper.bounds_low[1] + cfg.gripper.bounds_high[1]), top + 0.08])
-    eye = target + np.array([0.85, -0.75, 0.6])
+                       0.5 * (cfg.gripper.bounds_low[1] + cfg.gripper.bounds_high[1]), top + 0.2])
+    eye = target + np.array([1.1, -0.9, 0.95])
     world.add_camera(name="overview", pos=eye.tolist(), quat=_look_at_quat(eye, target), fovy=45.0)
     eye_top = target + np.array([0.001, 0.0, 1.5])
     world.add_camera(name="top", pos=eye_top.tolist(), quat=_look_at_quat(eye_top, target), fovy=45.0)
@@ -323,13 +323,10 @@ def build_fr3_scene_spec(cfg: TwinConfig) -> mujoco.MjSpec:
     goal markers, cameras and lights come from :func:`add_environment`, as in the twin.
 
     Raises:
-        ModelError: if the FR3 model (``franka_icem.robot.load_fr3_spec``) is not available.
+        ModelError: if the FR3 model files (``robots/fr3``) are missing or do not parse.
     """
-    try:
-        from franka_icem.robot import load_fr3_spec  # type: ignore[attr-defined,unused-ignore]
-    except ImportError as exc:
-        raise ModelError("the FR3 model is not available (franka_icem.robot.load_fr3_spec); "
-                         "the FR3 scene needs robots/fr3") from exc
+    from franka_icem.robot import load_fr3_spec
+
     spec: mujoco.MjSpec = load_fr3_spec()
     spec.modelname = f"fr3_{cfg.task}"
     # keep the arm model's own physics options (its servos are tuned for its timestep)

@@ -25,6 +25,7 @@ import numpy as np
 from numpy.typing import NDArray
 
 from franka_icem.errors import ConfigError
+from franka_icem.gripper import HAND_MAX_WIDTH
 from franka_icem.paths import scenes_dir
 
 __all__ = [
@@ -41,6 +42,7 @@ __all__ = [
     "default_twin",
     "load_twin",
     "parse_twin",
+    "resolve_twin",
 ]
 
 Array = NDArray[np.float64]
@@ -52,8 +54,6 @@ OBJECT_SHAPES: tuple[str, ...] = ("box", "cylinder")
 """Object primitives: ``box`` (size = x, y, z edge lengths) and ``cylinder`` (size = diameter,
 diameter, height; the two diameters must be equal)."""
 
-HAND_MAX_WIDTH = 0.08
-"""Franka Hand stroke [m]; the twin gripper's finger opening lies in [0, HAND_MAX_WIDTH]."""
 
 _PALETTE: tuple[Rgba, ...] = (
     (0.85, 0.20, 0.18, 1.0),
@@ -742,6 +742,27 @@ def default_twin(task_name: str) -> TwinConfig:
     if task_name not in TASK_NAMES:
         raise ConfigError(f"unknown task {task_name!r}; valid tasks: {', '.join(TASK_NAMES)}")
     return load_twin(scenes_dir() / f"{task_name}.toml")
+
+
+def resolve_twin(task: str | None, twin: str | Path | None) -> TwinConfig:
+    """The twin for a ``--task`` / ``--twin FILE`` pair of options: the file, else the default.
+
+    Args:
+        task: task name, or ``None`` to take the file's.
+        twin: a twin file, or ``None`` for ``scenes/<task>.toml``.
+
+    Raises:
+        ConfigError: if neither is given, or the file is for another task than ``task``.
+    """
+    if twin is not None:
+        cfg = load_twin(twin)
+        if task is not None and task != cfg.task:
+            raise ConfigError(f"--task {task!r} does not match the twin file {str(twin)!r}, which is "
+                              f"for task {cfg.task!r}")
+        return cfg
+    if task is None:
+        raise ConfigError("give --task (and optionally --twin FILE)")
+    return default_twin(task)
 
 
 # --------------------------------------------------------------------------------------------
