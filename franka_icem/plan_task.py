@@ -75,10 +75,10 @@ TASK_DEFAULTS: dict[str, TaskDefaults] = {
     "push": TaskDefaults("icem", "dense", None, PlannerConfig()),
     "slide": TaskDefaults("icem-tl", "dense", "push", PlannerConfig(elites=10)),
     "pick_and_place": TaskDefaults("icem", "dense", None, PlannerConfig()),
-    "stack": TaskDefaults("icem-tl", "redesigned", "pick_and_place", PlannerConfig(elites=20)),
-    "stack3": TaskDefaults("icem-tl", "redesigned", "pick_and_place", PlannerConfig(elites=20)),
-    "shelf1": TaskDefaults("icem", "redesigned", None, PlannerConfig(elites=20)),
-    "shelf2": TaskDefaults("icem-tl", "redesigned", "shelf1", PlannerConfig(elites=20)),
+    "stack": TaskDefaults("icem-tl", "staged", "pick_and_place", PlannerConfig(elites=20)),
+    "stack3": TaskDefaults("icem-tl", "staged", "pick_and_place", PlannerConfig(elites=20)),
+    "shelf1": TaskDefaults("icem", "staged", None, PlannerConfig(elites=20)),
+    "shelf2": TaskDefaults("icem-tl", "staged", "shelf1", PlannerConfig(elites=20)),
 }
 """Per-task defaults (the paper: iCEM+TL with the redesigned reward for Stack and Shelf)."""
 
@@ -164,6 +164,7 @@ def twin_workspace(cfg: TwinConfig) -> dict[str, Any]:
     return {
         "action_scale": cfg.physics.action_scale,
         "control_dt": cfg.physics.control_dt,
+        "gripper_gain": cfg.physics.gripper_gain,
         "bounds_low": list(cfg.gripper.bounds_low),
         "bounds_high": list(cfg.gripper.bounds_high),
     }

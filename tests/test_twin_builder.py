@@ -57,7 +57,7 @@ def test_tcp_is_the_slide_position_and_points_down() -> None:
 def test_finger_width_is_the_gap_between_the_pads() -> None:
     env = TwinEnv(default_twin("push"))
     env.reset(0)
-    for width_action, expected in ((1.0, 0.08), (0.5, 0.04)):
+    for width_action, expected in ((1.0, 0.08), (0.5 / env.gripper_gain, 0.04)):
         for _ in range(10):
             env.step(np.array([0.0, 0.0, 0.0, width_action]))
         assert_allclose(env.finger_width, expected, atol=2e-4)

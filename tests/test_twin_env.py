@@ -29,9 +29,12 @@ def test_action_to_ctrl_fetch_convention(env: TwinEnv) -> None:
     env.reset(0)
     q = env.data.qpos.copy()
     tcp = env.tcp
-    ctrl = env.action_to_ctrl(q, np.array([1.0, -0.5, 0.2, 0.25]))
+    ctrl = env.action_to_ctrl(q, np.array([1.0, -0.5, 0.2, 0.05]))
     assert_allclose(ctrl[env.slide_ctrl_idx], tcp + 0.05 * np.array([1.0, -0.5, 0.2]), atol=1e-15)
-    assert_allclose(ctrl[env.gripper_ctrl_idx], 0.02, atol=1e-15)  # 0.08 * 0.25
+    assert env.gripper_gain == 4.0
+    assert_allclose(ctrl[env.gripper_ctrl_idx], 0.016, atol=1e-15)  # 0.08 * 4 * 0.05
+    # fully open from a[3] = 1 / gain = 0.25 (near-binary, like Fetch)
+    assert env.action_to_ctrl(q, np.array([0, 0, 0, 0.25]))[env.gripper_ctrl_idx] == 0.08
     for a3 in (0.0, -0.3, -1.0):  # any a[3] <= 0 closes fully
         assert env.action_to_ctrl(q, np.array([0, 0, 0, a3]))[env.gripper_ctrl_idx] == 0.0
     assert env.action_to_ctrl(q, np.array([0, 0, 0, 5.0]))[env.gripper_ctrl_idx] == 0.08

@@ -9,8 +9,8 @@ from __future__ import annotations
 from franka_icem.cli import ik as _ik  # noqa: F401  (registers commands)
 from franka_icem.cli import info as _info  # noqa: F401  (registers commands)
 from franka_icem.cli import model as _model  # noqa: F401  (registers commands)
-from franka_icem.cli import tasks as _tasks  # noqa: F401  (registers commands)
 from franka_icem.cli import plan as _plan  # noqa: F401
+from franka_icem.cli import tasks as _tasks  # noqa: F401  (registers commands)
 from franka_icem.cli import transfer as _transfer  # noqa: F401
 from franka_icem.cli._app import app, main
 

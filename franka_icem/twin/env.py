@@ -4,7 +4,8 @@ Action (Fetch convention), 4-D in [-1, 1]:
 
 - ``a[:3]``: TCP motion; the slide targets are the *current* TCP position (read from the slide
   ``qpos``) plus ``action_scale * a[:3]`` (0.05 m at full scale), clipped to the workspace.
-- ``a[3]``: gripper; the width target is ``0.08 * clip(a[3], 0, 1)`` [m]: any ``a[3] <= 0``
+- ``a[3]``: gripper; the width target is ``0.08 * clip(gripper_gain * a[3], 0, 1)`` [m]
+  (``[physics] gripper_gain``, default 4: fully open from ``a[3] = 0.25``): any ``a[3] <= 0``
   closes fully (force-limited squeeze, 30 N), ``a[3] = 1`` opens fully, values in between open
   partly (continuous, so smooth action noise gives smooth finger motion).
 
@@ -87,6 +88,7 @@ class TwinEnv:
         self.bounds_low = np.array(cfg.gripper.bounds_low)
         self.bounds_high = np.array(cfg.gripper.bounds_high)
         self.max_width = HAND_MAX_WIDTH
+        self.gripper_gain = cfg.physics.gripper_gain
         m = self.model
         self.slide_qpos_idx = np.array([m.joint(j).qposadr[0] for j in SLIDE_JOINTS])
         self.slide_dof_idx = np.array([m.joint(j).dofadr[0] for j in SLIDE_JOINTS])
@@ -226,7 +228,8 @@ class TwinEnv:
 
         Returns:
             (..., nu) controls: slide targets [m] = current TCP + ``action_scale * a[:3]`` clipped
-            to the workspace; gripper width target [m] = ``max_width * clip(a[3], 0, 1)``.
+            to the workspace; gripper width target [m] =
+            ``max_width * clip(gripper_gain * a[3], 0, 1)``.
         """
         qpos = np.asarray(qpos, dtype=np.float64)
         a = np.clip(np.asarray(action, dtype=np.float64), -1.0, 1.0)
@@ -235,7 +238,7 @@ class TwinEnv:
         tcp = qpos[..., self.slide_qpos_idx]
         ctrl[..., self.slide_ctrl_idx] = np.clip(tcp + self.action_scale * a[..., :3],
                                                  self.bounds_low, self.bounds_high)
-        ctrl[..., self.gripper_ctrl_idx] = self.max_width * np.clip(a[..., 3], 0.0, 1.0)
+        ctrl[..., self.gripper_ctrl_idx] = self.max_width * np.clip(self.gripper_gain * a[..., 3], 0.0, 1.0)
         return ctrl
 
     def decode(self, qpos: Array, qvel: Array) -> StateBatch:
