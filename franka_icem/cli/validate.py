@@ -1,0 +1,141 @@
+"""``franka-icem validate``: the offline safety gate for a trajectory file."""
+
+from __future__ import annotations
+
+import json
+from pathlib import Path
+from typing import Annotated
+
+import typer
+from rich.table import Table
+
+from franka_icem.cli._app import app, console, handle_errors
+from franka_icem.errors import ConfigError
+from franka_icem.validation.config import CHECK_FAMILIES, ValidationConfig
+from franka_icem.validation.report import ValidationReport
+
+__all__ = ["config_from_options", "print_report", "validate"]
+
+
+def _parse_q(text: str | None) -> list[float] | None:
+    if text is None:
+        return None
+    try:
+        values = [float(x) for x in text.replace(" ", ",").split(",") if x]
+    except ValueError as exc:
+        raise ConfigError(f"--start-q must be 7 comma-separated numbers [rad], got {text!r}") from exc
+    if len(values) != 7:
+        raise ConfigError(f"--start-q must be 7 comma-separated numbers [rad], got {len(values)}")
+    return values
+
+
+def config_from_options(
+    margin: float,
+    position_padding: float,
+    torque_margin: float | None,
+    cartesian_margin: float | None,
+    start_q: str | None,
+    payload_mass: float | None,
+    plan_tolerance: float,
+    skip: list[str] | None,
+) -> ValidationConfig:
+    """Build the :class:`ValidationConfig` from command-line options."""
+    import numpy as np
+
+    skip = skip or []
+    bad = [s for s in skip if s not in CHECK_FAMILIES]
+    if bad:
+        raise ConfigError(f"--skip {bad}: unknown check family; valid: {', '.join(CHECK_FAMILIES)}")
+    q = _parse_q(start_q)
+    return ValidationConfig(
+        margin=margin,
+        position_padding=position_padding,
+        torque_margin=torque_margin,
+        cartesian_margin=cartesian_margin,
+        start_q=None if q is None else np.array(q),
+        payload_mass=payload_mass,
+        plan_tolerance=plan_tolerance,
+        checks=tuple(c for c in CHECK_FAMILIES if c not in skip),
+    )
+
+
+def print_report(report: ValidationReport, max_rows: int = 40) -> None:
+    """Print a report as rich tables (checks, counts per kind, the first violations)."""
+    checks = Table(title=f"Validation of {report.source}")
+    for col in ("check", "status", "time [s]", "detail"):
+        checks.add_column(col)
+    style = {"passed": "green", "failed": "bold red", "skipped": "yellow"}
+    for c in report.checks:
+        checks.add_row(c.name, f"[{style[c.status]}]{c.status}[/]", f"{c.seconds:.3f}", c.detail)
+    console.print(checks)
+    rows = [*report.violations, *report.warnings]
+    if rows:
+        table = Table(title=f"Violations ({len(report.violations)} errors, {len(report.warnings)} warnings"
+                            + (", first ones shown" if len(rows) > max_rows else "") + ")")
+        for col in ("severity", "kind", "joint / link", "time [s]", "value", "bound", "samples",
+                    "detail"):
+            table.add_column(col, overflow="fold")
+        for v in rows[:max_rows]:
+            sev = "[bold red]error[/]" if v.severity == "error" else "[yellow]warning[/]"
+            table.add_row(sev, v.kind, v.joint or "", f"{v.time:.3f}", f"{v.value:.6g}",
+                          f"{v.bound:.6g}", str(v.count), v.detail)
+        console.print(table)
+    if report.suppressed:
+        console.print("not listed (per-check cap): "
+                      + ", ".join(f"{k}: {n}" for k, n in report.suppressed.items()))
+    verdict = "[bold green]PASSED[/]" if report.passed else "[bold red]FAILED[/]"
+    counts = ", ".join(f"{k}: {n}" for k, n in report.counts().items()) or "no violations"
+    console.print(f"{verdict} {report.num_samples} samples, {report.duration:.3f} s; {counts}")
+
+
+@app.command()
+@handle_errors
+def validate(
+    file: Annotated[Path, typer.Argument(help="Trajectory file (csv, libfranka csv, ros2 yaml or json).")],
+    fmt: Annotated[str | None, typer.Option(
+        "--format", help="File format: csv, libfranka, ros2 or json (default: detect).")] = None,
+    plan: Annotated[Path | None, typer.Option(help="Cartesian plan the TCP must follow.")] = None,
+    twin: Annotated[Path | None, typer.Option(
+        help="Twin config whose table, shelf and objects are the obstacles (default: a table at z = 0)."
+    )] = None,
+    as_json: Annotated[bool, typer.Option(
+        "--json", help="Print the report as JSON instead of tables.")] = False,
+    report_path: Annotated[Path | None, typer.Option(
+        "--report", help="Also write the JSON report to this file.")] = None,
+    margin: Annotated[float, typer.Option(
+        help="Safety factor in (0, 1] on joint velocity, acceleration and jerk limits.")] = 0.9,
+    position_padding: Annotated[float, typer.Option(
+        help="Inward shift of the joint position limits [rad].")] = 0.02,
+    torque_margin: Annotated[float | None, typer.Option(
+        help="Safety factor on torque limits (default: --margin).")] = None,
+    cartesian_margin: Annotated[float | None, typer.Option(
+        help="Safety factor on TCP and elbow limits (default: --margin).")] = None,
+    start_q: Annotated[str | None, typer.Option(
+        help="The robot's current configuration: 7 comma-separated values [rad].")] = None,
+    payload_mass: Annotated[float | None, typer.Option(
+        help="Mass of a grasped object [kg] (default: the heaviest scene object, else 0.5).")] = None,
+    plan_tolerance: Annotated[float, typer.Option(
+        help="Largest distance of the TCP from the plan's path [m].")] = 0.01,
+    skip: Annotated[list[str] | None, typer.Option(
+        help=f"Check family to skip (repeatable): {', '.join(CHECK_FAMILIES)}.")] = None,
+) -> None:
+    """Check a trajectory file against everything the FR3 would reject; exit 0 only if it passes."""
+    from franka_icem.cartesian_plan import load_plan
+    from franka_icem.validation.scene import obstacles_from_twin
+    from franka_icem.validation.validator import validate_file
+
+    cfg = config_from_options(margin, position_padding, torque_margin, cartesian_margin, start_q,
+                              payload_mass, plan_tolerance, skip)
+    plan_obj = load_plan(plan) if plan is not None else None
+    obstacles = obstacles_from_twin(twin) if twin is not None else None
+    report = validate_file(file, cfg, fmt=fmt, plan=plan_obj, obstacles=obstacles)
+    if report_path is not None:
+        from franka_icem.io_utils import atomic_write_text
+
+        atomic_write_text(report_path, json.dumps(report.to_dict(), indent=1) + "\n")
+    if as_json:
+        typer.echo(json.dumps(report.to_dict(), indent=1))
+    else:
+        print_report(report)
+    if not report.passed:
+        raise typer.Exit(code=1)
