@@ -6,6 +6,7 @@ parses options into the library's config dataclasses and calls one library funct
 
 from __future__ import annotations
 
+from franka_icem.cli import export as _export  # noqa: F401
 from franka_icem.cli import info as _info  # noqa: F401  (registers commands)
 from franka_icem.cli import validate as _validate  # noqa: F401
 from franka_icem.cli._app import app, main

@@ -1,0 +1,81 @@
+"""``franka-icem export``: plan or trajectory -> validated csv / libfranka / ros2 / json + manifest."""
+
+from __future__ import annotations
+
+from pathlib import Path
+from typing import Annotated
+
+import typer
+
+from franka_icem.cli._app import app, console, err_console, handle_errors
+from franka_icem.cli.validate import config_from_options, print_report
+from franka_icem.errors import ConfigError, ValidationFailed
+from franka_icem.validation.config import CHECK_FAMILIES
+from franka_icem.validation.report import ValidationReport
+
+__all__ = ["export"]
+
+
+@app.command()
+@handle_errors
+def export(
+    fmt: Annotated[str, typer.Option("--format", help="Output format: csv, libfranka, ros2 or json.")] = "csv",
+    plan: Annotated[Path | None, typer.Option(
+        help="Plan to convert (IK, time parameterisation, validation). Default: the newest "
+             "*.plan.json under trajectories/.")] = None,
+    trajectory: Annotated[Path | None, typer.Option(
+        help="Export this existing trajectory file (any format) instead of converting a plan; "
+             "with --plan too, the trajectory is checked against that plan.")] = None,
+    out: Annotated[Path | None, typer.Option(
+        "-o", "--out", help="Output file (default: beside the source, named after it).")] = None,
+    force: Annotated[bool, typer.Option(
+        help="Write even if validation fails; the manifest marks the export as failed.")] = False,
+    twin: Annotated[Path | None, typer.Option(
+        help="Twin config whose table, shelf and objects are the obstacles (default: a table at z = 0)."
+    )] = None,
+    margin: Annotated[float, typer.Option(
+        help="Safety factor in (0, 1] on joint velocity, acceleration and jerk limits.")] = 0.9,
+    position_padding: Annotated[float, typer.Option(
+        help="Inward shift of the joint position limits [rad].")] = 0.02,
+    torque_margin: Annotated[float | None, typer.Option(
+        help="Safety factor on torque limits (default: --margin).")] = None,
+    cartesian_margin: Annotated[float | None, typer.Option(
+        help="Safety factor on TCP and elbow limits (default: --margin).")] = None,
+    start_q: Annotated[str | None, typer.Option(
+        help="The robot's current configuration: 7 comma-separated values [rad].")] = None,
+    payload_mass: Annotated[float | None, typer.Option(
+        help="Mass of a grasped object [kg] (default: the heaviest scene object, else 0.5).")] = None,
+    plan_tolerance: Annotated[float, typer.Option(
+        help="Largest distance of the TCP from the plan's path [m].")] = 0.01,
+    skip: Annotated[list[str] | None, typer.Option(
+        help=f"Check family to skip (repeatable): {', '.join(CHECK_FAMILIES)}.")] = None,
+) -> None:
+    """Validate and export a trajectory with a manifest; refuses one that fails validation."""
+    from franka_icem.export.pipeline import export_from_file, export_from_plan
+    from franka_icem.trajectory_io import FORMATS
+    from franka_icem.validation.scene import obstacles_from_twin
+
+    if fmt not in FORMATS:
+        raise ConfigError(f"--format {fmt!r} is not a format; valid: {', '.join(FORMATS)}")
+    cfg = config_from_options(margin, position_padding, torque_margin, cartesian_margin, start_q,
+                              payload_mass, plan_tolerance, skip)
+    obstacles = obstacles_from_twin(twin) if twin is not None else None
+    try:
+        if trajectory is not None:
+            result = export_from_file(trajectory, fmt, out, cfg, force=force, obstacles=obstacles,
+                                      plan_path=plan)
+        else:
+            result = export_from_plan(plan, fmt, out, cfg, force=force, obstacles=obstacles)
+    except ValidationFailed as exc:
+        if isinstance(exc.report, ValidationReport):
+            print_report(exc.report)
+        err_console.print(f"[bold red]not exported:[/] {exc}")
+        raise typer.Exit(code=1) from exc
+    if not result.passed:
+        print_report(result.report)
+        err_console.print("[bold red]FORCED:[/] the trajectory fails validation; the manifest says so")
+    for f in result.files:
+        console.print(f"wrote {f}")
+    console.print(f"wrote {result.manifest}")
+    verdict = "[bold green]validated[/]" if result.passed else "[bold red]FAILED validation (forced)[/]"
+    console.print(f"{verdict}: {result.report.num_samples} samples, {result.report.duration:.3f} s")

@@ -1,0 +1,140 @@
+"""From a plan (or an existing trajectory file) to a validated export: IK, retiming, validation."""
+
+from __future__ import annotations
+
+import logging
+from collections.abc import Sequence
+from pathlib import Path
+from typing import Any
+
+from franka_icem.cartesian_plan import CartesianPlan, load_plan
+from franka_icem.errors import ConfigError, FrankaIcemError
+from franka_icem.joint_trajectory import JointTrajectory
+from franka_icem.paths import trajectories_dir
+from franka_icem.trajectory_io import default_suffix, read_trajectory
+from franka_icem.validation import Box, ValidationConfig, validate_trajectory
+
+from .exporter import ExportResult, export_trajectory
+
+__all__ = [
+    "PlanToTrajectoryUnavailable",
+    "default_output",
+    "export_from_file",
+    "export_from_plan",
+    "newest_plan",
+    "trajectory_from_plan",
+]
+
+logger = logging.getLogger(__name__)
+
+PLAN_SUFFIX = ".plan.json"
+
+
+class PlanToTrajectoryUnavailable(FrankaIcemError):
+    """The IK or time-parameterisation stage this installation needs is missing."""
+
+
+def newest_plan(directory: str | Path | None = None) -> Path:
+    """The most recently modified ``*.plan.json`` under ``directory`` (default ``trajectories/``).
+
+    Raises:
+        ConfigError: when there is none.
+    """
+    root = Path(directory) if directory is not None else trajectories_dir()
+    plans = sorted(root.rglob(f"*{PLAN_SUFFIX}"), key=lambda p: (p.stat().st_mtime, str(p)))
+    if not plans:
+        raise ConfigError(
+            f"no plan (*{PLAN_SUFFIX}) under {str(root)!r}; run 'franka-icem plan' first or pass "
+            "--plan / --trajectory"
+        )
+    return plans[-1]
+
+
+def default_output(source: Path, fmt: str) -> Path:
+    """``trajectories/NAME.<fmt suffix>`` for a source ``NAME.plan.json`` or ``NAME.<ext>``."""
+    name = source.name
+    stem = name[: -len(PLAN_SUFFIX)] if name.endswith(PLAN_SUFFIX) else source.stem
+    tag = {"csv": "", "libfranka": ".libfranka", "ros2": ".ros2", "json": ".trajectory"}[fmt]
+    return source.parent / f"{stem}{tag}{default_suffix(fmt)}"
+
+
+def trajectory_from_plan(plan: CartesianPlan, start_q: Any = None) -> tuple[JointTrajectory, dict[str, Any]]:
+    """IK then time parameterisation of a plan.
+
+    Returns:
+        (trajectory, provenance for the manifest).
+
+    Raises:
+        PlanToTrajectoryUnavailable: when the IK or retiming stage is not installed.
+    """
+    try:
+        from franka_icem.ik.plan_to_path import plan_to_joint_path  # type: ignore[import-not-found]
+        from franka_icem.timing.retime import retime  # type: ignore[import-not-found]
+    except ImportError as exc:
+        raise PlanToTrajectoryUnavailable(
+            "exporting from a plan needs the IK (franka_icem.ik.plan_to_path) and time "
+            f"parameterisation (franka_icem.timing.retime) stages, which are missing ({exc}); "
+            "export an existing trajectory with --trajectory instead"
+        ) from exc
+    path = plan_to_joint_path(plan) if start_q is None else plan_to_joint_path(plan, start_q=start_q)
+    traj = retime(path)
+    return traj, {"ik": dict(path.metadata), "retime": dict(traj.metadata)}
+
+
+def export_from_plan(
+    plan_path: str | Path | None,
+    fmt: str,
+    out: str | Path | None = None,
+    config: ValidationConfig | None = None,
+    force: bool = False,
+    obstacles: Sequence[Box] | None = None,
+) -> ExportResult:
+    """Plan file -> IK -> retiming -> validation (with the plan checks) -> export.
+
+    Args:
+        plan_path: the plan; None takes the newest under ``trajectories/``.
+        fmt: export format.
+        out: output path (default: beside the plan, see :func:`default_output`).
+        config: validation settings.
+        force: export even when validation fails (marked as failed in the manifest).
+        obstacles: scene boxes (default: a table at z = 0).
+
+    Raises:
+        ValidationFailed: when validation fails and ``force`` is False.
+    """
+    path = Path(plan_path) if plan_path is not None else newest_plan()
+    plan = load_plan(path)
+    cfg = config or ValidationConfig()
+    traj, provenance = trajectory_from_plan(plan, start_q=cfg.start_q)
+    report = validate_trajectory(traj, cfg, plan=plan, obstacles=obstacles)
+    target = Path(out) if out is not None else default_output(path, fmt)
+    return export_trajectory(traj, fmt, target, report, force=force, source_plan=path,
+                             plan_sha256=plan.sha256(), provenance=provenance)
+
+
+def export_from_file(
+    trajectory_path: str | Path,
+    fmt: str,
+    out: str | Path | None = None,
+    config: ValidationConfig | None = None,
+    force: bool = False,
+    obstacles: Sequence[Box] | None = None,
+    plan_path: str | Path | None = None,
+) -> ExportResult:
+    """Re-export an existing trajectory file (any format) after validating it.
+
+    Raises:
+        TrajectoryFormatError: when the file does not read strictly as a trajectory.
+        ValidationFailed: when validation fails and ``force`` is False.
+    """
+    src = Path(trajectory_path)
+    traj = read_trajectory(src)
+    plan = load_plan(plan_path) if plan_path is not None else None
+    report = validate_trajectory(traj, config, plan=plan, obstacles=obstacles)
+    target = Path(out) if out is not None else default_output(src, fmt)
+    if target.resolve() == src.resolve():
+        raise ConfigError(f"output {str(target)!r} is the input file; choose another with -o")
+    return export_trajectory(traj, fmt, target, report, force=force,
+                             source_plan=None if plan_path is None else Path(plan_path),
+                             source_trajectory=src,
+                             plan_sha256=None if plan is None else plan.sha256())
