@@ -84,7 +84,7 @@ def test_timeline_holds_the_arm_still_during_gripper_actions(traj: JointTrajecto
         assert_array_equal(tl.q[first : last + 1], np.repeat(seg.q[-1:], last - first + 1, axis=0))
         assert tl.dq is not None and not np.any(tl.dq[first : last + 1])
     # the gap between two segments' samples is the action's duration
-    (a0, b0), (a1, _) = tl.segment_rows()[:2]
+    (_, b0), (a1, _) = tl.segment_rows()[:2]
     assert_allclose(tl.t[a1] - tl.t[b0], traj.gripper_actions[0].duration, atol=1e-9)
 
 
@@ -220,5 +220,6 @@ def test_hold_rows_that_move_are_rejected_by_the_strict_reader(traj: JointTrajec
     cells[1] = f"{float(cells[1]) + 0.01:.12f}"
     lines[first + 2] = ",".join(cells)
     path.write_text("\n".join(lines) + "\n")
-    with pytest.raises(TrajectoryFormatError, match=rf"t\.csv:{first + 3}: the arm moves during the gripper grasp"):
+    message = rf"t\.csv:{first + 3}: the arm moves during the gripper grasp"
+    with pytest.raises(TrajectoryFormatError, match=message):
         read_trajectory(path)

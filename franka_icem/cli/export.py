@@ -19,7 +19,8 @@ __all__ = ["export"]
 @app.command()
 @handle_errors
 def export(
-    fmt: Annotated[str, typer.Option("--format", help="Output format: csv, libfranka, ros2 or json.")] = "csv",
+    fmt: Annotated[str, typer.Option(
+        "--format", help="Output format: csv, libfranka, ros2 or json.")] = "csv",
     plan: Annotated[Path | None, typer.Option(
         help="Plan to convert (IK, time parameterisation, validation). Default: the newest "
              "*.plan.json under trajectories/.")] = None,

@@ -98,22 +98,23 @@ class FileTransaction:
         try:
             for final, tmp in self._staged.items():
                 if final.exists():
-                    fd, bak = tempfile.mkstemp(prefix=f".{final.name}.", suffix=".bak", dir=final.parent)
+                    fd, bak_name = tempfile.mkstemp(prefix=f".{final.name}.", suffix=".bak",
+                                                    dir=final.parent)
                     os.close(fd)
-                    os.replace(final, bak)
-                    backups[final] = Path(bak)
+                    os.replace(final, bak_name)
+                    backups[final] = Path(bak_name)
                 os.replace(tmp, final)
                 done.append(final)
             _fsync_dirs({p.parent for p in self._staged})
         except BaseException:
             for final in done:
                 final.unlink(missing_ok=True)
-            for final, bak in backups.items():
-                os.replace(bak, final)
+            for final, backup in backups.items():
+                os.replace(backup, final)
             raise
         finally:
-            for bak in backups.values():
-                bak.unlink(missing_ok=True)
+            for backup in backups.values():
+                backup.unlink(missing_ok=True)
         self._staged.clear()
 
     def abort(self) -> None:

@@ -31,7 +31,7 @@ def manifest_path(out: str | Path) -> Path:
 def robot_model_info() -> dict[str, Any]:
     """Path and sha256 of the URDF the validator used, or why there is none."""
     try:
-        from franka_icem.robot import fr3_urdf_path  # type: ignore[attr-defined]
+        from franka_icem.robot import fr3_urdf_path
     except ImportError as exc:
         return {"urdf": None, "error": f"robot model unavailable: {exc}"}
     try:

@@ -68,8 +68,8 @@ def trajectory_from_plan(plan: CartesianPlan, start_q: Any = None) -> tuple[Join
         PlanToTrajectoryUnavailable: when the IK or retiming stage is not installed.
     """
     try:
-        from franka_icem.ik.plan_to_path import plan_to_joint_path  # type: ignore[import-not-found]
-        from franka_icem.timing.retime import retime  # type: ignore[import-not-found]
+        from franka_icem.ik.plan_to_path import plan_to_joint_path
+        from franka_icem.timing.retime import retime
     except ImportError as exc:
         raise PlanToTrajectoryUnavailable(
             "exporting from a plan needs the IK (franka_icem.ik.plan_to_path) and time "

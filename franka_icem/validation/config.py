@@ -9,6 +9,7 @@ from numpy.typing import NDArray
 
 from franka_icem.errors import ConfigError
 from franka_icem.limits import FR3_LIMITS, FR3Limits
+from franka_icem.validation.robot_model import RobotModelSpec
 
 __all__ = ["CHECK_FAMILIES", "ValidationConfig"]
 
@@ -65,6 +66,8 @@ class ValidationConfig:
             samples between by a swept-distance bound (refining where the bound is too weak).
         plan_tolerance: largest distance [m] of the TCP path from the plan's TCP path.
         checks: the check families to run (subset of :data:`CHECK_FAMILIES`).
+        robot: the URDF to validate against (default: our FR3 + Franka Hand,
+            :func:`franka_icem.validation.robot_model.default_model_spec`).
         max_violations_per_check: violations reported per (kind, joint); the rest are counted.
     """
 
@@ -89,6 +92,7 @@ class ValidationConfig:
     plan_tolerance: float = 0.01
     checks: tuple[str, ...] = CHECK_FAMILIES
     max_violations_per_check: int = 20
+    robot: RobotModelSpec | None = None
 
     def __post_init__(self) -> None:
         for name in ("margin", "torque_margin", "cartesian_margin"):
@@ -165,5 +169,6 @@ class ValidationConfig:
             "collision_stride": self.collision_stride,
             "plan_tolerance": self.plan_tolerance,
             "checks": list(self.checks),
+            "robot_urdf": None if self.robot is None else str(self.robot.urdf),
             "limits_used": self.joint_limits.to_dict(),
         }

@@ -62,6 +62,7 @@ KINDS: dict[str, str] = {
     "plan_deviation": "the TCP leaves the plan's path by more than the tolerance",
     "plan_point_missed": "a plan point is not reached within the tolerance",
     "plan_gripper_mismatch": "gripper actions differ from the plan's gripper commands",
+    "grasp_without_object": "a grasp where no scene object is at the TCP",
     # the gate itself
     "check_unavailable": "a check could not run (missing model or scene)",
     "reader_note": "the reader assumed or ignored something",

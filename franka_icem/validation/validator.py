@@ -20,6 +20,7 @@ from franka_icem.errors import FrankaIcemError
 from franka_icem.joint_trajectory import JointTrajectory
 from franka_icem.trajectory_io import Timeline, read_timeline, timeline_from_trajectory
 from franka_icem.validation.config import ValidationConfig
+from franka_icem.validation.context import CheckContext
 from franka_icem.validation.kinematic_checks import (
     check_commanded,
     check_joint_limits,
@@ -84,9 +85,9 @@ def validate_timeline(
     checks: list[CheckResult] = []
     times = tl.nominal_time()
 
-    for note in tl.notes:
+    for text in tl.notes:
         warnings.append(Violation(kind="reader_note", joint=None, time=float(times[0]), value=0.0,
-                                  bound=0.0, severity="warning", detail=note))
+                                  bound=0.0, severity="warning", detail=text))
 
     def run(name: str, func: Callable[[], list[Violation]], skip: str | None = None) -> None:
         if not cfg.enabled(name):
@@ -127,31 +128,34 @@ def validate_timeline(
     model_skip = None if seven and finite else (
         "needs 7 joints" if not seven else "non-finite samples")
 
+    ctx = CheckContext(tl, cfg, boxes)
+
     def dynamics() -> list[Violation]:
         from franka_icem.validation.dynamics_checks import check_torques
 
-        return check_torques(tl, cfg, boxes)
+        return check_torques(ctx)
 
     def self_collision() -> list[Violation]:
         from franka_icem.validation.collision_checks import check_self_collision
 
-        return check_self_collision(tl, cfg)
+        return check_self_collision(ctx)
 
     def obstacle_collision() -> list[Violation]:
         from franka_icem.validation.collision_checks import check_obstacle_collision
 
-        return check_obstacle_collision(tl, cfg, boxes)
+        return check_obstacle_collision(ctx)
 
     def cartesian() -> list[Violation]:
         from franka_icem.validation.cartesian_checks import check_cartesian
 
-        return check_cartesian(tl, cfg)
+        return check_cartesian(ctx)
 
     def plan_checks() -> list[Violation]:
         from franka_icem.validation.plan_checks import check_plan
 
-        assert plan is not None  # guarded by the skip below
-        return check_plan(tl, cfg, plan)
+        if plan is None:  # pragma: no cover - guarded by the skip below
+            return []
+        return check_plan(ctx, plan)
 
     run("dynamics", dynamics, model_skip)
     run("self_collision", self_collision, model_skip)
@@ -160,6 +164,8 @@ def validate_timeline(
     run("cartesian", cartesian, model_skip)
     run("plan", plan_checks, model_skip or (None if plan is not None else "no plan given"))
 
+    for note in ctx.notes:
+        (errors if note.severity == "error" else warnings).append(note)
     kept, suppressed = _cap(errors, cfg.max_violations_per_check)
     kept_w, suppressed_w = _cap(warnings, cfg.max_violations_per_check)
     duration = float(times[-1] - times[0])

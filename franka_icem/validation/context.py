@@ -1,0 +1,158 @@
+"""What the model-based checks share: the robot model, TCP poses, gripper widths, grasp phases.
+
+Grasp phases follow the gripper actions: a ``grasp`` picks the scene object the TCP is in (the
+nearest object whose box, grown by ``GRASP_CAPTURE``, contains the TCP); from then on the object
+moves rigidly with the TCP, its mass is a payload at the TCP and it is not an obstacle; the next
+``move`` (opening) releases it where the TCP put it, and it is an obstacle again at that pose.
+"""
+
+from __future__ import annotations
+
+import logging
+from dataclasses import dataclass, field
+from functools import cached_property
+
+import numpy as np
+from numpy.typing import NDArray
+
+from franka_icem.trajectory_io.timeline import HOLD, Timeline
+from franka_icem.validation.config import ValidationConfig
+from franka_icem.validation.obstacles import Box
+from franka_icem.validation.report import Violation
+from franka_icem.validation.robot_model import ValidationModel, load_validation_model
+
+__all__ = ["GRASP_CAPTURE", "CheckContext", "GraspPhase", "tcp_poses"]
+
+logger = logging.getLogger(__name__)
+
+Array = NDArray[np.float64]
+
+GRASP_CAPTURE = 0.03
+"""How far [m] outside an object's box the TCP may be for a grasp to pick that object."""
+
+
+def tcp_poses(vm: ValidationModel, q: Array, widths: Array | None = None) -> tuple[Array, Array]:
+    """TCP positions (N, 3) [m] and rotations (N, 3, 3) in the base frame, by pinocchio FK."""
+    import pinocchio as pin
+
+    full = vm.full_q(np.atleast_2d(q), 0.08 if widths is None else widths)
+    pos = np.empty((full.shape[0], 3))
+    rot = np.empty((full.shape[0], 3, 3))
+    model, data, frame = vm.model, vm.data, vm.tcp_frame
+    for k, qk in enumerate(full):
+        pin.forwardKinematics(model, data, qk)
+        placement = pin.updateFramePlacement(model, data, frame)
+        pos[k] = placement.translation
+        rot[k] = placement.rotation
+    return pos, rot
+
+
+@dataclass(frozen=True)
+class GraspPhase:
+    """Rows during which the same object (or none) is held.
+
+    Attributes:
+        first_row, last_row: inclusive row range.
+        held: name of the held object, or None.
+        payload: [kg] mass carried at the TCP.
+        object_poses: (4, 4) pose of every scene object that is not held, by name.
+    """
+
+    first_row: int
+    last_row: int
+    held: str | None
+    payload: float
+    object_poses: dict[str, Array] = field(default_factory=dict)
+
+
+@dataclass
+class CheckContext:
+    """One validation run's shared state (built lazily, once)."""
+
+    tl: Timeline
+    cfg: ValidationConfig
+    boxes: tuple[Box, ...]
+    notes: list[Violation] = field(default_factory=list)
+
+    @cached_property
+    def model(self) -> ValidationModel:
+        """The pinocchio model (raises ModelError when unavailable)."""
+        return load_validation_model(self.cfg.robot)
+
+    @cached_property
+    def widths(self) -> Array:
+        """(N,) [m] commanded gripper opening per row (the new width during a gripper action)."""
+        w = np.full(self.tl.num_rows, self.tl.initial_gripper_width)
+        for (first, _), act in zip(self.tl.action_rows, self.tl.gripper_actions, strict=True):
+            w[first:] = act.width
+        return w
+
+    @cached_property
+    def tcp(self) -> tuple[Array, Array]:
+        """TCP positions (N, 3) and rotations (N, 3, 3) of every row."""
+        return tcp_poses(self.model, self.tl.q, self.widths)
+
+    def _payload(self, obj: Box | None) -> float:
+        if self.cfg.payload_mass is not None:
+            return self.cfg.payload_mass
+        if obj is not None and obj.mass > 0:
+            return obj.mass
+        return self.cfg.default_payload_mass
+
+    @cached_property
+    def phases(self) -> list[GraspPhase]:
+        """Grasp phases covering every row, in order."""
+        objects = {b.name: b.transform() for b in self.boxes if b.kind == "object"}
+        by_name = {b.name: b for b in self.boxes}
+        pos, rot = self.tcp
+        times = self.tl.nominal_time()
+        phases: list[GraspPhase] = []
+        held: str | None = None
+        holding = False
+        tcp_T_obj = np.eye(4)
+        start = 0
+        for (first, _), act in zip(self.tl.action_rows, self.tl.gripper_actions, strict=True):
+            row = max(first - 1, 0)
+            world_T_tcp = np.eye(4)
+            world_T_tcp[:3, :3], world_T_tcp[:3, 3] = rot[row], pos[row]
+            change = (act.kind == "grasp") or (act.kind == "move" and holding)
+            if not change:
+                continue
+            phases.append(GraspPhase(start, first - 1, held,
+                                     self._payload(by_name.get(held) if held else None) if holding else 0.0,
+                                     {n: T for n, T in objects.items() if n != held}))
+            start = first
+            if act.kind == "grasp":
+                held = self._pick(objects, by_name, pos[row])
+                holding = True
+                if held is None and objects:
+                    self.notes.append(Violation(
+                        kind="grasp_without_object", joint=None, time=float(times[row]), value=0.0,
+                        bound=GRASP_CAPTURE, severity="warning", sample=row,
+                        detail="grasp with no scene object at the TCP; none is treated as held",
+                    ))
+                if held is not None:
+                    tcp_T_obj = np.linalg.inv(world_T_tcp) @ objects[held]
+            else:
+                if held is not None:
+                    objects[held] = world_T_tcp @ tcp_T_obj
+                held, holding = None, False
+        phases.append(GraspPhase(start, self.tl.num_rows - 1, held,
+                                 self._payload(by_name.get(held) if held else None) if holding else 0.0,
+                                 {n: T for n, T in objects.items() if n != held}))
+        return [p for p in phases if p.last_row >= p.first_row]
+
+    @staticmethod
+    def _pick(objects: dict[str, Array], by_name: dict[str, Box], tcp: Array) -> str | None:
+        best, best_d = None, np.inf
+        for name, T in objects.items():
+            local = T[:3, :3].T @ (tcp - T[:3, 3])
+            outside = np.maximum(np.abs(local) - by_name[name].half_extents, 0.0)
+            d = float(np.linalg.norm(outside))
+            if d <= GRASP_CAPTURE and np.linalg.norm(local) < best_d:
+                best, best_d = name, float(np.linalg.norm(local))
+        return best
+
+    def arm_rows(self) -> NDArray[np.bool_]:
+        """(N,) True on arm-segment rows (False in gripper holds)."""
+        return self.tl.segment != HOLD

@@ -1,0 +1,222 @@
+"""Export: manifest hashes, refusal of failing trajectories, atomicity, the CLI."""
+
+from __future__ import annotations
+
+import json
+import os
+from pathlib import Path
+
+import numpy as np
+import pytest
+from numpy.testing import assert_allclose
+from typer.testing import CliRunner
+
+from franka_icem.cli import app
+from franka_icem.errors import ValidationFailed
+from franka_icem.export import export_trajectory, load_manifest, manifest_path, verify_manifest
+from franka_icem.export import exporter as exporter_module
+from franka_icem.io_utils import sha256_file
+from franka_icem.joint_trajectory import JointTrajectory
+from franka_icem.trajectory_io import FORMATS, default_suffix, read_trajectory, write_trajectory
+from franka_icem.validation import ValidationConfig, ValidationReport, validate_trajectory
+from tests.trajectory_factory import pick_place_trajectory
+
+CONFIG = ValidationConfig(checks=("kinematics",))
+
+
+@pytest.fixture(scope="module")
+def traj() -> JointTrajectory:
+    return pick_place_trajectory()
+
+
+@pytest.fixture(scope="module")
+def report(traj: JointTrajectory) -> ValidationReport:
+    rep = validate_trajectory(traj, CONFIG)
+    assert rep.passed, rep.summary()
+    return rep
+
+
+@pytest.fixture(scope="module")
+def failing() -> tuple[JointTrajectory, ValidationReport]:
+    bad = pick_place_trajectory(scale=1.0)  # at the raw limits: over the 0.9 margin
+    rep = validate_trajectory(bad, CONFIG)
+    assert not rep.passed
+    return bad, rep
+
+
+@pytest.mark.parametrize("fmt", FORMATS)
+def test_export_writes_files_and_a_manifest_whose_hashes_match(
+    traj: JointTrajectory, report: ValidationReport, fmt: str, tmp_path: Path
+) -> None:
+    out = tmp_path / f"stack{default_suffix(fmt)}"
+    result = export_trajectory(traj, fmt, out, report, source_plan=None)
+    assert result.passed and not result.forced
+    assert result.manifest == manifest_path(out) and result.manifest.is_file()
+    manifest = load_manifest(result.manifest)
+    assert manifest["status"] == "validated" and manifest["validation_passed"] is True
+    assert [f["path"] for f in manifest["files"]] == [p.name for p in result.files]
+    for entry, path in zip(manifest["files"], result.files, strict=True):
+        assert entry["sha256"] == sha256_file(path)
+        assert entry["bytes"] == path.stat().st_size
+    assert verify_manifest(result.manifest) == []
+    assert manifest["margins"]["margin"] == CONFIG.margin
+    assert manifest["limits"]["used"]["dq_max"] == pytest.approx(CONFIG.joint_limits.dq_max.tolist())
+    assert manifest["validation"]["passed"] is True
+    assert "numpy" in manifest["software"]
+    back = read_trajectory(out)
+    for a, b in zip(traj.segments, back.segments, strict=True):
+        assert_allclose(b.q, a.q, rtol=0, atol=0.5e-12)
+    # tampering is detected
+    with open(result.files[0], "ab") as fh:
+        fh.write(b"\n")
+    assert verify_manifest(result.manifest)
+
+
+def test_export_refuses_a_failing_trajectory_and_writes_nothing(
+    failing: tuple[JointTrajectory, ValidationReport], tmp_path: Path
+) -> None:
+    bad, rep = failing
+    with pytest.raises(ValidationFailed, match="fails validation") as info:
+        export_trajectory(bad, "csv", tmp_path / "bad.csv", rep)
+    assert info.value.report is rep
+    assert list(tmp_path.iterdir()) == []
+
+
+def test_force_writes_a_failing_trajectory_marked_as_failed(
+    failing: tuple[JointTrajectory, ValidationReport], tmp_path: Path
+) -> None:
+    bad, rep = failing
+    result = export_trajectory(bad, "libfranka", tmp_path / "bad.csv", rep, force=True)
+    assert result.forced and not result.passed
+    manifest = load_manifest(result.manifest)
+    assert manifest["status"] == "FAILED_VALIDATION_FORCED"
+    assert manifest["forced"] is True and manifest["validation"]["passed"] is False
+    assert manifest["validation"]["counts"]["jerk"] > 0
+    assert verify_manifest(result.manifest) == []
+
+
+def _listing(path: Path) -> dict[str, bytes]:
+    return {p.name: p.read_bytes() for p in sorted(path.iterdir())}
+
+
+@pytest.mark.parametrize("fail_at", [1, 2, 3])
+def test_interrupted_export_leaves_nothing_behind(
+    traj: JointTrajectory, report: ValidationReport, tmp_path: Path, monkeypatch: pytest.MonkeyPatch,
+    fail_at: int,
+) -> None:
+    """Interrupt the k-th rename (CSV, sidecar, manifest): no new file, no temporary remains."""
+    real_replace = os.replace
+    calls = {"n": 0}
+
+    def flaky_replace(src: str | os.PathLike[str], dst: str | os.PathLike[str]) -> None:
+        if str(src).endswith(".tmp"):
+            calls["n"] += 1
+            if calls["n"] == fail_at:
+                raise KeyboardInterrupt("simulated interruption")
+        real_replace(src, dst)
+
+    monkeypatch.setattr(exporter_module.os, "replace", flaky_replace)
+    with pytest.raises(KeyboardInterrupt):
+        export_trajectory(traj, "libfranka", tmp_path / "t.csv", report)
+    assert list(tmp_path.iterdir()) == []
+
+
+def test_interrupted_overwrite_restores_the_previous_export(
+    traj: JointTrajectory, report: ValidationReport, tmp_path: Path, monkeypatch: pytest.MonkeyPatch
+) -> None:
+    export_trajectory(traj, "libfranka", tmp_path / "t.csv", report)
+    before = _listing(tmp_path)
+    other = pick_place_trajectory(scale=0.4)
+    other_report = validate_trajectory(other, CONFIG)
+    real_replace = os.replace
+    calls = {"n": 0}
+
+    def flaky_replace(src: str | os.PathLike[str], dst: str | os.PathLike[str]) -> None:
+        if str(src).endswith(".tmp"):
+            calls["n"] += 1
+            if calls["n"] == 3:  # the manifest: CSV and sidecar are already in place
+                raise OSError("disk full")
+        real_replace(src, dst)
+
+    monkeypatch.setattr(exporter_module.os, "replace", flaky_replace)
+    with pytest.raises(OSError, match="disk full"):
+        export_trajectory(other, "libfranka", tmp_path / "t.csv", other_report)
+    assert _listing(tmp_path) == before
+
+
+def test_failure_while_staging_leaves_nothing(
+    traj: JointTrajectory, report: ValidationReport, tmp_path: Path, monkeypatch: pytest.MonkeyPatch
+) -> None:
+    def broken_hash(path: object) -> str:
+        raise OSError("read error")
+
+    monkeypatch.setattr(exporter_module, "sha256_file", broken_hash)
+    with pytest.raises(OSError, match="read error"):
+        export_trajectory(traj, "csv", tmp_path / "t.csv", report)
+    assert list(tmp_path.iterdir()) == []
+
+
+# --- command line ------------------------------------------------------------------------------
+runner = CliRunner()
+
+
+def test_cli_validate_and_export(traj: JointTrajectory, tmp_path: Path) -> None:
+    src = tmp_path / "t.json"
+    write_trajectory(traj, src, "json")
+    res = runner.invoke(app, ["validate", str(src)])
+    assert res.exit_code == 0, res.output
+    assert "PASSED" in res.output
+    res = runner.invoke(app, ["validate", str(src), "--json"])
+    assert res.exit_code == 0
+    data = json.loads(res.output)
+    assert data["passed"] is True and data["violations"] == []
+    assert {c["name"] for c in data["checks"]} >= {"kinematics", "dynamics", "self_collision"}
+    out = tmp_path / "t.csv"
+    res = runner.invoke(app, ["export", "--format", "csv", "--trajectory", str(src), "-o", str(out)])
+    assert res.exit_code == 0, res.output
+    assert out.is_file() and manifest_path(out).is_file()
+    assert verify_manifest(manifest_path(out)) == []
+    res = runner.invoke(app, ["validate", str(out)])
+    assert res.exit_code == 0, res.output
+
+
+def test_cli_refuses_and_forces(failing: tuple[JointTrajectory, ValidationReport], tmp_path: Path) -> None:
+    bad, _ = failing
+    src = tmp_path / "bad.json"
+    write_trajectory(bad, src, "json")
+    res = runner.invoke(app, ["validate", str(src), "--json"])
+    assert res.exit_code == 1
+    data = json.loads(res.output)
+    assert data["passed"] is False and data["counts"]["jerk"] > 0
+    out = tmp_path / "bad.yaml"
+    res = runner.invoke(app, ["export", "--format", "ros2", "--trajectory", str(src), "-o", str(out)])
+    assert res.exit_code == 1
+    assert "not exported" in res.output
+    assert not out.exists() and not manifest_path(out).exists()
+    res = runner.invoke(app, ["export", "--format", "ros2", "--trajectory", str(src), "-o", str(out),
+                              "--force"])
+    assert res.exit_code == 0, res.output
+    assert load_manifest(manifest_path(out))["status"] == "FAILED_VALIDATION_FORCED"
+
+
+def test_cli_errors_are_clear(tmp_path: Path) -> None:
+    res = runner.invoke(app, ["validate", str(tmp_path / "missing.csv")])
+    assert res.exit_code == 2 and "does not exist" in res.output
+    res = runner.invoke(app, ["export", "--format", "xml", "--trajectory", str(tmp_path / "x.csv")])
+    assert res.exit_code == 2 and "valid: csv, libfranka, ros2, json" in res.output
+    res = runner.invoke(app, ["validate", str(tmp_path / "x.csv"), "--skip", "nonsense"])
+    assert res.exit_code == 2 and "unknown check family" in res.output
+    res = runner.invoke(app, ["validate", str(tmp_path / "x.csv"), "--start-q", "1,2,3"])
+    assert res.exit_code == 2 and "7 comma-separated" in res.output
+
+
+def test_start_configuration_option(traj: JointTrajectory, tmp_path: Path) -> None:
+    src = tmp_path / "t.csv"
+    write_trajectory(traj, src, "csv")
+    q0 = ",".join(f"{x:.9f}" for x in traj.start_q)
+    assert runner.invoke(app, ["validate", str(src), "--start-q", q0]).exit_code == 0
+    shifted = ",".join(f"{x:.9f}" for x in traj.start_q + np.array([0.01, 0, 0, 0, 0, 0, 0]))
+    res = runner.invoke(app, ["validate", str(src), "--start-q", shifted, "--json"])
+    assert res.exit_code == 1
+    kinds = {v["kind"] for v in json.loads(res.output)["violations"]}
+    assert kinds == {"start_configuration"}
