@@ -21,7 +21,7 @@ from franka_icem.trajectory_io import FORMATS, default_suffix, read_trajectory, 
 from franka_icem.validation import ValidationConfig, ValidationReport, validate_trajectory
 from tests.trajectory_factory import pick_place_trajectory
 
-CONFIG = ValidationConfig(checks=("kinematics",))
+CONFIG = ValidationConfig()
 
 
 @pytest.fixture(scope="module")
@@ -191,7 +191,7 @@ def test_cli_refuses_and_forces(failing: tuple[JointTrajectory, ValidationReport
     out = tmp_path / "bad.yaml"
     res = runner.invoke(app, ["export", "--format", "ros2", "--trajectory", str(src), "-o", str(out)])
     assert res.exit_code == 1
-    assert "not exported" in res.output
+    assert "not exported" in _text(res.output)
     assert not out.exists() and not manifest_path(out).exists()
     res = runner.invoke(app, ["export", "--format", "ros2", "--trajectory", str(src), "-o", str(out),
                               "--force"])
@@ -199,15 +199,21 @@ def test_cli_refuses_and_forces(failing: tuple[JointTrajectory, ValidationReport
     assert load_manifest(manifest_path(out))["status"] == "FAILED_VALIDATION_FORCED"
 
 
+def _text(output: str) -> str:
+    return " ".join(output.split())  # rich wraps long lines
+
+
 def test_cli_errors_are_clear(tmp_path: Path) -> None:
     res = runner.invoke(app, ["validate", str(tmp_path / "missing.csv")])
-    assert res.exit_code == 2 and "does not exist" in res.output
+    assert res.exit_code == 2 and "does not exist" in _text(res.output)
     res = runner.invoke(app, ["export", "--format", "xml", "--trajectory", str(tmp_path / "x.csv")])
-    assert res.exit_code == 2 and "valid: csv, libfranka, ros2, json" in res.output
+    assert res.exit_code == 2 and "valid: csv, libfranka, ros2, json" in _text(res.output)
     res = runner.invoke(app, ["validate", str(tmp_path / "x.csv"), "--skip", "nonsense"])
-    assert res.exit_code == 2 and "unknown check family" in res.output
+    assert res.exit_code == 2 and "unknown check family" in _text(res.output)
     res = runner.invoke(app, ["validate", str(tmp_path / "x.csv"), "--start-q", "1,2,3"])
-    assert res.exit_code == 2 and "7 comma-separated" in res.output
+    assert res.exit_code == 2 and "7 comma-separated" in _text(res.output)
+    res = runner.invoke(app, ["export", "--plan", str(tmp_path / "missing.plan.json")])
+    assert res.exit_code == 2 and "does not exist" in _text(res.output)
 
 
 def test_start_configuration_option(traj: JointTrajectory, tmp_path: Path) -> None:

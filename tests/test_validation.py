@@ -1,0 +1,403 @@
+"""Mutation suite: a valid exported trajectory passes; each injected defect is caught with the
+right kind at the right time.
+
+The base trajectory is built here with ruckig (tests/trajectory_factory.py), exported to CSV with
+the project's writer and read back, so the mutations act on what a file holds. Expected times come
+from the injection itself, or from an independent computation (MuJoCo forward kinematics for the
+TCP speed; a brute-force distance at every sample for collisions, checking the validator's
+conservative advancement).
+"""
+
+from __future__ import annotations
+
+import dataclasses
+from collections.abc import Callable
+from pathlib import Path
+
+import numpy as np
+import pytest
+from numpy.testing import assert_allclose
+
+from franka_icem.joint_trajectory import SAMPLE_PERIOD, JointTrajectory, TrajectorySegment
+from franka_icem.limits import HOME_Q
+from franka_icem.trajectory_io import Timeline, read_timeline, timeline_from_trajectory, write_trajectory
+from franka_icem.validation import (
+    Box,
+    ValidationConfig,
+    ValidationReport,
+    default_obstacles,
+    validate_file,
+    validate_timeline,
+)
+from franka_icem.validation.collision_checks import _scene_model
+from franka_icem.validation.context import CheckContext, tcp_poses
+from franka_icem.validation.robot_model import load_validation_model
+from tests.trajectory_factory import SAFE_Q, pick_place_trajectory, ruckig_segment
+
+DATA = Path(__file__).parent / "data" / "csv"
+CFG = ValidationConfig()
+DT = SAMPLE_PERIOD
+
+
+@pytest.fixture(scope="module")
+def exported(tmp_path_factory: pytest.TempPathFactory) -> Path:
+    path = tmp_path_factory.mktemp("base") / "base.csv"
+    write_trajectory(pick_place_trajectory(), path, "csv")
+    return path
+
+
+@pytest.fixture(scope="module")
+def base(exported: Path) -> Timeline:
+    return read_timeline(exported)
+
+
+@pytest.fixture(scope="module")
+def base_traj(base: Timeline) -> JointTrajectory:
+    return base.to_trajectory()
+
+
+def test_unmutated_trajectory_passes_every_check(exported: Path) -> None:
+    report = validate_file(exported, CFG)
+    assert report.passed, report.summary()
+    assert {c.name: c.status for c in report.checks} == {
+        "kinematics": "passed", "dynamics": "passed", "self_collision": "passed",
+        "obstacles": "passed", "cartesian": "passed", "plan": "skipped",
+    }
+    assert {w.kind for w in report.warnings} <= {"torque_rate"}
+
+
+def test_hand_written_csv_passes() -> None:
+    for name in ("valid_small.csv", "valid_small_headerless.csv"):
+        report = validate_file(DATA / name, CFG)
+        assert report.passed, report.summary()
+
+
+# --- helpers ----------------------------------------------------------------------------------
+def _with(tl: Timeline, **changes: object) -> Timeline:
+    return dataclasses.replace(tl, **changes)  # type: ignore[arg-type]
+
+
+def _edit(tl: Timeline, name: str, fn: Callable[[np.ndarray], None]) -> Timeline:
+    arr = np.array(getattr(tl, name))
+    fn(arr)
+    return _with(tl, **{name: arr})
+
+
+def _mid_row(tl: Timeline, segment: int, joint: int, quiet: bool = False) -> int:
+    """A row in the middle of a segment (with |ddq| small there when ``quiet``)."""
+    first, last = tl.segment_rows()[segment]
+    rows = np.arange(first + (last - first) // 4, last - (last - first) // 4)
+    if quiet:
+        assert tl.ddq is not None
+        return int(rows[np.argmin(np.abs(tl.ddq[rows, joint]))])
+    return int(rows[rows.size // 2])
+
+
+def _drop(tl: Timeline, keep: slice) -> Timeline:
+    rows = np.arange(tl.num_rows)[keep]
+    a = int(rows[0])
+    return Timeline(
+        t=tl.t[keep], q=tl.q[keep], dq=None if tl.dq is None else tl.dq[keep],
+        ddq=None if tl.ddq is None else tl.ddq[keep], joint_names=tl.joint_names,
+        segment=tl.segment[keep], gripper_actions=tl.gripper_actions,
+        action_rows=tuple((f - a, l - a) for f, l in tl.action_rows), source=tl.source,
+        initial_gripper_width=tl.initial_gripper_width,
+    )
+
+
+def _replace_segment(traj: JointTrajectory, index: int, via: list[np.ndarray], scale: float = 0.5,
+                     fast: tuple[np.ndarray, np.ndarray] | None = None) -> Timeline:
+    """Segment ``index`` replaced by rest-to-rest ruckig moves through ``via`` configurations."""
+    seg = traj.segments[index]
+    points = [seg.q[0], *via, seg.q[-1]]
+    parts = []
+    for a, b in zip(points[:-1], points[1:], strict=True):
+        sc = 0.85 if fast is not None and np.allclose(a, fast[0]) and np.allclose(b, fast[1]) else scale
+        parts.append(ruckig_segment(a, b, sc))
+    new = TrajectorySegment(
+        q=np.concatenate([parts[0].q] + [p.q[1:] for p in parts[1:]]),
+        dq=np.concatenate([parts[0].dq] + [p.dq[1:] for p in parts[1:]]),
+        ddq=np.concatenate([parts[0].ddq] + [p.ddq[1:] for p in parts[1:]]),
+    )
+    segs = list(traj.segments)
+    segs[index] = new
+    return timeline_from_trajectory(dataclasses.replace(traj, segments=tuple(segs)))
+
+
+def _assert_caught(report: ValidationReport, kind: str, t_lo: float, t_hi: float | None = None,
+                   joint: str | None = None) -> None:
+    t_hi = t_lo if t_hi is None else t_hi
+    assert not report.passed
+    found = [v for v in report.violations if v.kind == kind and (joint is None or v.joint == joint)]
+    assert found, f"no {kind} violation; found {sorted(report.kinds())}"
+    first = min(v.time for v in found)
+    assert t_lo - 0.5 * DT <= first <= t_hi + 0.5 * DT, (kind, first, t_lo, t_hi)
+
+
+# --- joint-level defects ----------------------------------------------------------------------
+def test_position_over_limit(base: Timeline) -> None:
+    k = _mid_row(base, 1, 3)
+    lim = CFG.joint_limits
+    tl = _edit(base, "q", lambda q: q.__setitem__((k, 3), lim.q_max[3] + 0.05))
+    _assert_caught(validate_timeline(tl, CFG), "position", base.t[k], joint="fr3_joint4")
+
+
+def test_velocity_spike(base: Timeline) -> None:
+    k = _mid_row(base, 1, 0)
+
+    def step(q: np.ndarray) -> None:
+        q[k:, 0] += 0.01  # one 10 rad/s sample, the rest of the file shifted consistently
+
+    report = validate_timeline(_edit(base, "q", step), CFG)
+    _assert_caught(report, "velocity", base.t[k], joint="fr3_joint1")
+
+
+def test_acceleration_spike(base: Timeline) -> None:
+    k = _mid_row(base, 1, 1, quiet=True)
+    m = 10
+    dv = np.concatenate([np.full(m, 0.02), np.full(m, -0.02)])  # [rad/s] velocity offset pulse
+
+    def pulse(q: np.ndarray) -> None:
+        q[k : k + 2 * m, 1] += np.cumsum(dv) * DT
+
+    report = validate_timeline(_edit(base, "q", pulse), CFG)
+    _assert_caught(report, "acceleration", base.t[k], joint="fr3_joint2")
+    assert "velocity" not in report.kinds()
+
+
+def test_jerk_spike(base: Timeline) -> None:
+    k = _mid_row(base, 1, 2, quiet=True)
+    m = 20
+    acc = np.concatenate([np.full(m, 6.0), np.full(2 * m, -6.0), np.full(m, 6.0)])  # [rad/s^2]
+
+    def pulse(q: np.ndarray) -> None:
+        q[k : k + 4 * m, 2] += np.cumsum(np.cumsum(acc) * DT) * DT
+
+    report = validate_timeline(_edit(base, "q", pulse), CFG)
+    _assert_caught(report, "jerk", base.t[k], joint="fr3_joint3")
+    assert not {"acceleration", "velocity", "position"} & report.kinds()
+
+
+def test_position_dependent_velocity_limit(base: Timeline) -> None:
+    lim = CFG.joint_limits
+    shift = lim.q_max[3] - 0.01 - base.q[:, 3].max()
+    tl = _edit(base, "q", lambda q: q.__setitem__((slice(None), 3), q[:, 3] + shift))
+    # expected: first backward-difference velocity above the bound at either end of its step
+    q4 = tl.q[:, 3]
+    v = np.diff(q4) / DT
+    full_lo, full_hi = lim.velocity_bounds(np.repeat(tl.q[:, None, :], 1, axis=1)[:, 0, :])
+    hi = np.minimum(full_hi[:-1, 3], full_hi[1:, 3])
+    arm = (tl.segment[1:] >= 0) & (tl.segment[1:] == tl.segment[:-1])
+    k = int(np.argmax(arm & (v > hi * (1 + 1e-6)))) + 1
+    assert k > 1 and np.all(np.abs(v[arm]) < lim.dq_max[3])
+    report = validate_timeline(tl, CFG)
+    _assert_caught(report, "position_dependent_velocity", tl.t[k], joint="fr3_joint4")
+    assert not {"velocity", "position"} & report.kinds()
+
+
+def test_start_not_at_rest(base: Timeline) -> None:
+    tl = _drop(base, slice(40, None))  # the file now starts 40 ms into the first move
+    report = validate_timeline(tl, CFG)
+    _assert_caught(report, "start_not_at_rest", float(tl.t[0]))
+
+
+def test_end_not_at_rest(base: Timeline) -> None:
+    tl = _drop(base, slice(None, base.num_rows - 40))
+    report = validate_timeline(tl, CFG)
+    _assert_caught(report, "end_not_at_rest", float(tl.t[-1]))
+
+
+def test_segment_discontinuity_and_hold_motion(base: Timeline) -> None:
+    first, _ = base.segment_rows()[2]
+    tl = _edit(base, "q", lambda q: q.__setitem__((slice(first, None), 4), q[first:, 4] + 0.01))
+    _assert_caught(validate_timeline(tl, CFG), "segment_discontinuity", base.t[first], joint="fr3_joint5")
+    a, b = base.action_rows[0]
+    tl = _edit(base, "q", lambda q: q.__setitem__((slice(a + 100, b + 1), 6), q[a + 100 : b + 1, 6] + 1e-3))
+    _assert_caught(validate_timeline(tl, CFG), "hold_motion", base.t[a + 100], joint="fr3_joint7")
+
+
+def test_start_configuration(base: Timeline) -> None:
+    cfg = dataclasses.replace(CFG, start_q=base.q[0] + np.array([0, 0, 0, 0, 0, 0.01, 0]))
+    _assert_caught(validate_timeline(base, cfg), "start_configuration", base.t[0], joint="fr3_joint6")
+    assert validate_timeline(base, dataclasses.replace(CFG, start_q=base.q[0])).passed
+
+
+def test_commanded_velocity_mismatch(base: Timeline) -> None:
+    k = _mid_row(base, 0, 0)
+    assert base.dq is not None
+    tl = _edit(base, "dq", lambda dq: dq.__setitem__((k, 0), dq[k, 0] + 0.05))
+    _assert_caught(validate_timeline(tl, CFG), "velocity_mismatch", base.t[k], joint="fr3_joint1")
+
+
+# --- file-level defects (edit the exported CSV text) --------------------------------------------
+def _edit_file(src: Path, dst: Path, fn: Callable[[list[list[str]]], None]) -> Path:
+    rows = [line.split(",") for line in src.read_text().splitlines()]
+    fn(rows)
+    dst.write_text("\n".join(",".join(r) for r in rows) + "\n")
+    return dst
+
+
+def test_nan_in_file(exported: Path, base: Timeline, tmp_path: Path) -> None:
+    k = _mid_row(base, 2, 2)
+    path = _edit_file(exported, tmp_path / "nan.csv", lambda rows: rows[k + 1].__setitem__(3, "nan"))
+    report = validate_file(path, CFG)
+    _assert_caught(report, "non_finite", base.t[k], joint="fr3_joint3")
+    skipped = {c.name for c in report.checks if c.status == "skipped"}
+    assert {"dynamics", "self_collision", "cartesian"} <= skipped
+
+
+def test_non_uniform_time_in_file(exported: Path, base: Timeline, tmp_path: Path) -> None:
+    k = _mid_row(base, 1, 0)
+    path = _edit_file(exported, tmp_path / "time.csv",
+                      lambda rows: rows[k + 1].__setitem__(0, f"{base.t[k] + 0.0004:.4f}"))
+    _assert_caught(validate_file(path, CFG), "time_step", base.t[k])
+
+
+def test_swapped_joint_order_in_file(exported: Path, tmp_path: Path) -> None:
+    def swap(rows: list[list[str]]) -> None:
+        for r in rows:  # a producer that writes joint 2 before joint 1 (header and data)
+            r[1], r[2] = r[2], r[1]
+            r[8], r[9] = r[9], r[8]
+            r[15], r[16] = r[16], r[15]
+
+    report = validate_file(_edit_file(exported, tmp_path / "swap.csv", swap), CFG)
+    _assert_caught(report, "joint_order", 0.0)
+    assert {v.joint for v in report.of_kind("joint_order")} == {"fr3_joint1", "fr3_joint2"}
+
+
+# --- model-based defects ----------------------------------------------------------------------
+def _brute_first(tl: Timeline, rows: np.ndarray, pairs: list[int], geom_model: object, clearance: float) -> int:
+    import pinocchio as pin
+
+    vm = load_validation_model()
+    gd = pin.GeometryData(geom_model)
+    q_full = vm.full_q(tl.q, CheckContext(tl, CFG, ()).widths)
+    for r in rows.tolist():
+        pin.updateGeometryPlacements(vm.model, vm.data, geom_model, gd, q_full[r])
+        if min(pin.computeDistance(geom_model, gd, p).min_distance for p in pairs) <= clearance:
+            return int(r)
+    raise AssertionError("no collision at any sample")
+
+
+def test_self_collision(base_traj: JointTrajectory) -> None:
+    import pinocchio as pin
+
+    q_self = SAFE_Q[1] + np.array([0, 0, 0, -0.9, 0, -0.5, 0])  # hand folded onto the shoulder
+    tl = _replace_segment(base_traj, 1, [q_self])
+    report = validate_timeline(tl, CFG)
+    vm = load_validation_model()
+    gm = vm.geom_model
+    pairs = [gm.findCollisionPair(pin.CollisionPair(a, b)) for a, b in vm.self_pairs.tolist()]
+    first, last = tl.segment_rows()[1]
+    expected = _brute_first(tl, np.arange(first, last + 1), pairs, gm, CFG.self_collision_clearance)
+    _assert_caught(report, "self_collision", tl.t[expected])
+
+
+def test_table_collision(base_traj: JointTrajectory) -> None:
+    import mujoco
+    import pinocchio as pin
+
+    from franka_icem.robot import load_fr3_model
+
+    q_low = SAFE_Q[1] + np.array([0, 1.2, 0, 0, 0, 0, 0])  # shoulder forward: TCP 6 cm below z = 0
+    tl = _replace_segment(base_traj, 1, [q_low])
+    report = validate_timeline(tl, CFG)
+    vm = load_validation_model()
+    gm, ids = _scene_model(vm, default_obstacles())
+    for g in vm.moving_geoms.tolist():
+        gm.addCollisionPair(pin.CollisionPair(g, ids["table"]))
+    first, last = tl.segment_rows()[1]
+    expected = _brute_first(tl, np.arange(first, last + 1), list(range(len(gm.collisionPairs))), gm,
+                            CFG.obstacle_clearance)
+    _assert_caught(report, "obstacle_collision", tl.t[expected])
+    assert any("table" in (v.joint or "") for v in report.of_kind("obstacle_collision"))
+    # independent model: MuJoCo's TCP site crosses z = 0 after the first reported contact
+    model = load_fr3_model()
+    data = mujoco.MjData(model)
+    z = []
+    for q in tl.q[first : last + 1]:
+        data.qpos[:7] = q
+        mujoco.mj_kinematics(model, data)
+        z.append(data.site("tcp").xpos[2])
+    crossing = first + int(np.argmax(np.array(z) < 0.0))
+    assert tl.t[expected] <= tl.t[crossing]
+
+
+def test_torque_over_limit_while_holding_a_heavy_object(base: Timeline) -> None:
+    vm = load_validation_model()
+    grasp_row = base.action_rows[0][0] - 1
+    tcp, _ = tcp_poses(vm, base.q[grasp_row])
+    heavy = Box(name="anvil", kind="object", position=tcp[0], half_extents=np.full(3, 0.01), mass=15.0)
+    obstacles = (*default_obstacles(), heavy)
+    report = validate_timeline(base, CFG, obstacles=obstacles)
+    (grasp_first, _), (release_first, _) = base.action_rows
+    _assert_caught(report, "torque", base.t[grasp_first], base.t[release_first])
+    assert all(base.t[grasp_first] <= v.time < base.t[release_first] for v in report.of_kind("torque"))
+    light = dataclasses.replace(heavy, mass=0.3)
+    assert "torque" not in validate_timeline(base, CFG, obstacles=(*default_obstacles(), light)).kinds()
+
+
+def test_tcp_speed_over_limit(base_traj: JointTrajectory) -> None:
+    import mujoco
+
+    from franka_icem.robot import load_fr3_model
+
+    centre = np.array([0.0, 0.3, 0.0, -0.9, 0.0, 1.7, 0.8])
+    sign = np.array([-1, -1, -1, 1, -1, 1, -1])
+    reach = np.array([0.9, 0.5, 0.9, 0.5, 1.2, 0.9, 1.2])
+    qa, qb = centre - sign * reach, centre + sign * reach
+    tl = _replace_segment(base_traj, 1, [qa, qb], fast=(qa, qb))
+    report = validate_timeline(tl, CFG)
+    # independent: MuJoCo forward kinematics of the TCP site, backward differences at 1 kHz
+    model = load_fr3_model()
+    data = mujoco.MjData(model)
+    first, last = tl.segment_rows()[1]
+    pos = []
+    for q in tl.q[first : last + 1]:
+        data.qpos[:7] = q
+        mujoco.mj_kinematics(model, data)
+        pos.append(data.site("tcp").xpos.copy())
+    pin_pos, _ = tcp_poses(load_validation_model(), tl.q[first : last + 1])
+    assert_allclose(pin_pos, np.array(pos), atol=1e-6)  # the two stacks agree on the TCP
+    speed = np.linalg.norm(np.diff(np.array(pos), axis=0), axis=1) / DT
+    limit = CFG.cartesian_limits[0][0]
+    k = first + 1 + int(np.argmax(speed > limit * (1 + 1e-6)))
+    assert speed.max() > limit
+    _assert_caught(report, "tcp_velocity", tl.t[k])
+    assert not {"velocity", "acceleration", "jerk", "position"} & report.kinds()
+
+
+# --- report and configuration -------------------------------------------------------------------
+def test_report_structure_and_caps(base: Timeline) -> None:
+    lim = CFG.joint_limits
+    tl = _edit(base, "q", lambda q: q.__setitem__((slice(None, None, 2), 3), lim.q_max[3] + 0.1))
+    report = validate_timeline(tl, dataclasses.replace(CFG, max_violations_per_check=3,
+                                                       checks=("kinematics",)))
+    assert len(report.of_kind("position")) == 3
+    assert report.suppressed["position"] > 100
+    assert report.counts()["position"] == 3 + report.suppressed["position"]
+    data = report.to_dict()
+    assert data["passed"] is False and data["violations"][0]["kind"]
+    assert {c["name"]: c["status"] for c in data["checks"]}["dynamics"] == "skipped"
+
+
+def test_margins_change_the_verdict() -> None:
+    fast = timeline_from_trajectory(pick_place_trajectory(scale=0.95))
+    assert not validate_timeline(fast, CFG).passed
+    loose = ValidationConfig(margin=1.0, position_padding=0.0)
+    assert "velocity" not in validate_timeline(fast, loose).kinds()
+
+
+def test_missing_model_fails_closed(base: Timeline, tmp_path: Path) -> None:
+    from franka_icem.validation.robot_model import RobotModelSpec
+
+    cfg = dataclasses.replace(CFG, robot=RobotModelSpec(urdf=tmp_path / "none.urdf"))
+    report = validate_timeline(base, cfg)
+    assert not report.passed and "check_unavailable" in report.kinds()
+
+
+def test_home_pose_is_collision_free_and_tcp_where_franka_says() -> None:
+    vm = load_validation_model()
+    pos, rot = tcp_poses(vm, HOME_Q)
+    assert_allclose(pos[0], [0.307, 0.0, 0.487], atol=2e-3)
+    assert_allclose(rot[0][:, 2], [0, 0, -1], atol=1e-6)  # pointing down
