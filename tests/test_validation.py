@@ -11,6 +11,7 @@ conservative advancement).
 from __future__ import annotations
 
 import dataclasses
+import itertools
 from collections.abc import Callable
 from pathlib import Path
 
@@ -100,7 +101,7 @@ def _drop(tl: Timeline, keep: slice) -> Timeline:
         t=tl.t[keep], q=tl.q[keep], dq=None if tl.dq is None else tl.dq[keep],
         ddq=None if tl.ddq is None else tl.ddq[keep], joint_names=tl.joint_names,
         segment=tl.segment[keep], gripper_actions=tl.gripper_actions,
-        action_rows=tuple((f - a, l - a) for f, l in tl.action_rows), source=tl.source,
+        action_rows=tuple((f - a, e - a) for f, e in tl.action_rows), source=tl.source,
         initial_gripper_width=tl.initial_gripper_width,
     )
 
@@ -111,7 +112,7 @@ def _replace_segment(traj: JointTrajectory, index: int, via: list[np.ndarray], s
     seg = traj.segments[index]
     points = [seg.q[0], *via, seg.q[-1]]
     parts = []
-    for a, b in zip(points[:-1], points[1:], strict=True):
+    for a, b in itertools.pairwise(points):
         sc = 0.85 if fast is not None and np.allclose(a, fast[0]) and np.allclose(b, fast[1]) else scale
         parts.append(ruckig_segment(a, b, sc))
     new = TrajectorySegment(
@@ -185,7 +186,7 @@ def test_position_dependent_velocity_limit(base: Timeline) -> None:
     # expected: first backward-difference velocity above the bound at either end of its step
     q4 = tl.q[:, 3]
     v = np.diff(q4) / DT
-    full_lo, full_hi = lim.velocity_bounds(np.repeat(tl.q[:, None, :], 1, axis=1)[:, 0, :])
+    _, full_hi = lim.velocity_bounds(tl.q)
     hi = np.minimum(full_hi[:-1, 3], full_hi[1:, 3])
     arm = (tl.segment[1:] >= 0) & (tl.segment[1:] == tl.segment[:-1])
     k = int(np.argmax(arm & (v > hi * (1 + 1e-6)))) + 1
@@ -266,7 +267,8 @@ def test_swapped_joint_order_in_file(exported: Path, tmp_path: Path) -> None:
 
 
 # --- model-based defects ----------------------------------------------------------------------
-def _brute_first(tl: Timeline, rows: np.ndarray, pairs: list[int], geom_model: object, clearance: float) -> int:
+def _brute_first(tl: Timeline, rows: np.ndarray, pairs: list[int], geom_model: object,
+                 clearance: float) -> int:
     import pinocchio as pin
 
     vm = load_validation_model()

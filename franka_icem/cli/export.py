@@ -54,19 +54,15 @@ def export(
     """Validate and export a trajectory with a manifest; refuses one that fails validation."""
     from franka_icem.export.pipeline import export_from_file, export_from_plan
     from franka_icem.trajectory_io import FORMATS
-    from franka_icem.validation.scene import obstacles_from_twin
-
     if fmt not in FORMATS:
         raise ConfigError(f"--format {fmt!r} is not a format; valid: {', '.join(FORMATS)}")
     cfg = config_from_options(margin, position_padding, torque_margin, cartesian_margin, start_q,
                               payload_mass, plan_tolerance, skip)
-    obstacles = obstacles_from_twin(twin) if twin is not None else None
     try:
         if trajectory is not None:
-            result = export_from_file(trajectory, fmt, out, cfg, force=force, obstacles=obstacles,
-                                      plan_path=plan)
+            result = export_from_file(trajectory, fmt, out, cfg, force=force, plan_path=plan, twin=twin)
         else:
-            result = export_from_plan(plan, fmt, out, cfg, force=force, obstacles=obstacles)
+            result = export_from_plan(plan, fmt, out, cfg, force=force, twin=twin)
     except ValidationFailed as exc:
         if isinstance(exc.report, ValidationReport):
             print_report(exc.report)

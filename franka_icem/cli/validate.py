@@ -7,6 +7,7 @@ from pathlib import Path
 from typing import Annotated
 
 import typer
+from rich.markup import escape
 from rich.table import Table
 
 from franka_icem.cli._app import app, console, handle_errors
@@ -59,30 +60,33 @@ def config_from_options(
     )
 
 
-def print_report(report: ValidationReport, max_rows: int = 40) -> None:
-    """Print a report as rich tables (checks, counts per kind, the first violations)."""
+def print_report(report: ValidationReport, max_rows: int = 30) -> None:
+    """Print a report as rich tables: checks, the first errors, warnings counted by kind."""
     checks = Table(title=f"Validation of {report.source}")
     for col in ("check", "status", "time [s]", "detail"):
         checks.add_column(col)
     style = {"passed": "green", "failed": "bold red", "skipped": "yellow"}
     for c in report.checks:
-        checks.add_row(c.name, f"[{style[c.status]}]{c.status}[/]", f"{c.seconds:.3f}", c.detail)
+        checks.add_row(c.name, f"[{style[c.status]}]{c.status}[/]", f"{c.seconds:.3f}", escape(c.detail))
     console.print(checks)
-    rows = [*report.violations, *report.warnings]
-    if rows:
-        table = Table(title=f"Violations ({len(report.violations)} errors, {len(report.warnings)} warnings"
-                            + (", first ones shown" if len(rows) > max_rows else "") + ")")
-        for col in ("severity", "kind", "joint / link", "time [s]", "value", "bound", "samples",
-                    "detail"):
+    if report.violations:
+        shown = report.violations[:max_rows]
+        more = sum(report.counts().values()) - len(shown)
+        table = Table(title="Violations" + (f" (first {len(shown)}; {more} more)" if more > 0 else ""))
+        for col in ("kind", "joint / link", "t [s]", "value", "bound", "rows", "detail"):
             table.add_column(col, overflow="fold")
-        for v in rows[:max_rows]:
-            sev = "[bold red]error[/]" if v.severity == "error" else "[yellow]warning[/]"
-            table.add_row(sev, v.kind, v.joint or "", f"{v.time:.3f}", f"{v.value:.6g}",
-                          f"{v.bound:.6g}", str(v.count), v.detail)
+        for v in shown:
+            table.add_row(f"[red]{v.kind}[/]", escape(v.joint or ""), f"{v.time:.3f}", f"{v.value:.6g}",
+                          f"{v.bound:.6g}", str(v.count), escape(v.detail))
         console.print(table)
-    if report.suppressed:
-        console.print("not listed (per-check cap): "
-                      + ", ".join(f"{k}: {n}" for k, n in report.suppressed.items()))
+    if report.warnings:
+        kinds: dict[str, int] = {}
+        for w in report.warnings:
+            kinds[w.kind] = kinds.get(w.kind, 0) + 1
+        for k, n in report.suppressed_warnings.items():
+            kinds[k] = kinds.get(k, 0) + n
+        console.print("[yellow]warnings:[/] " + ", ".join(f"{k}: {n}" for k, n in sorted(kinds.items()))
+                      + " (use --json for all)")
     verdict = "[bold green]PASSED[/]" if report.passed else "[bold red]FAILED[/]"
     counts = ", ".join(f"{k}: {n}" for k, n in report.counts().items()) or "no violations"
     console.print(f"{verdict} {report.num_samples} samples, {report.duration:.3f} s; {counts}")
@@ -127,7 +131,7 @@ def validate(
     cfg = config_from_options(margin, position_padding, torque_margin, cartesian_margin, start_q,
                               payload_mass, plan_tolerance, skip)
     plan_obj = load_plan(plan) if plan is not None else None
-    obstacles = obstacles_from_twin(twin) if twin is not None else None
+    obstacles = obstacles_from_twin(twin, plan_obj) if twin is not None else None
     report = validate_file(file, cfg, fmt=fmt, plan=plan_obj, obstacles=obstacles)
     if report_path is not None:
         from franka_icem.io_utils import atomic_write_text

@@ -58,27 +58,65 @@ def default_output(source: Path, fmt: str) -> Path:
     return source.parent / f"{stem}{tag}{default_suffix(fmt)}"
 
 
-def trajectory_from_plan(plan: CartesianPlan, start_q: Any = None) -> tuple[JointTrajectory, dict[str, Any]]:
-    """IK then time parameterisation of a plan.
+def _ik_obstacles(boxes: Sequence[Box]) -> tuple[Any, ...]:
+    """Table and shelf boxes for the IK (objects are what it must reach, not avoid)."""
+    import pinocchio as pin
+
+    from franka_icem.ik.obstacles import BoxObstacle
+
+    out = []
+    for b in boxes:
+        if b.kind == "object":
+            continue
+        x, y, z, w = (float(v) for v in pin.Quaternion(b.rotation).coeffs())
+        out.append(BoxObstacle(name=b.name, pos=tuple(b.position.tolist()),
+                               half_size=tuple(b.half_extents.tolist()),
+                               quat=(w, x, y, z)))
+    return tuple(out)
+
+
+def trajectory_from_plan(
+    plan: CartesianPlan, start_q: Any = None, obstacles: Sequence[Box] | None = None
+) -> tuple[JointTrajectory, dict[str, Any]]:
+    """IK (:func:`franka_icem.ik.plan_to_path.plan_to_joint_path`) then time parameterisation
+    (:func:`franka_icem.timing.retime.retime`) of a plan, with their default settings.
+
+    Args:
+        plan: the plan.
+        start_q: (7,) [rad] the robot's configuration (default: the IK's, the ready pose).
+        obstacles: scene boxes; tables and shelves are passed to the IK (default: its table).
 
     Returns:
         (trajectory, provenance for the manifest).
 
     Raises:
         PlanToTrajectoryUnavailable: when the IK or retiming stage is not installed.
+        IKError, TimeParameterizationError: when a stage fails.
     """
     try:
         from franka_icem.ik.plan_to_path import plan_to_joint_path
         from franka_icem.timing.retime import retime
-    except ImportError as exc:
+    except ImportError as exc:  # pragma: no cover - both stages ship with the package
         raise PlanToTrajectoryUnavailable(
             "exporting from a plan needs the IK (franka_icem.ik.plan_to_path) and time "
             f"parameterisation (franka_icem.timing.retime) stages, which are missing ({exc}); "
             "export an existing trajectory with --trajectory instead"
         ) from exc
-    path = plan_to_joint_path(plan) if start_q is None else plan_to_joint_path(plan, start_q=start_q)
+    ik_obstacles = None if obstacles is None else _ik_obstacles(obstacles)
+    path = plan_to_joint_path(plan, start_q=start_q, obstacles=ik_obstacles)
     traj = retime(path)
     return traj, {"ik": dict(path.metadata), "retime": dict(traj.metadata)}
+
+
+def _scene(twin: str | Path | None, obstacles: Sequence[Box] | None,
+           plan: CartesianPlan | None) -> Sequence[Box] | None:
+    if twin is not None and obstacles is not None:
+        raise ConfigError("give either a twin file or obstacles, not both")
+    if twin is not None:
+        from franka_icem.validation.scene import obstacles_from_twin
+
+        return obstacles_from_twin(twin, plan)
+    return obstacles
 
 
 def export_from_plan(
@@ -88,6 +126,7 @@ def export_from_plan(
     config: ValidationConfig | None = None,
     force: bool = False,
     obstacles: Sequence[Box] | None = None,
+    twin: str | Path | None = None,
 ) -> ExportResult:
     """Plan file -> IK -> retiming -> validation (with the plan checks) -> export.
 
@@ -98,6 +137,8 @@ def export_from_plan(
         config: validation settings.
         force: export even when validation fails (marked as failed in the manifest).
         obstacles: scene boxes (default: a table at z = 0).
+        twin: a twin config file to take the scene from instead (objects placed from the plan's
+            episode metadata).
 
     Raises:
         ValidationFailed: when validation fails and ``force`` is False.
@@ -105,11 +146,13 @@ def export_from_plan(
     path = Path(plan_path) if plan_path is not None else newest_plan()
     plan = load_plan(path)
     cfg = config or ValidationConfig()
-    traj, provenance = trajectory_from_plan(plan, start_q=cfg.start_q)
-    report = validate_trajectory(traj, cfg, plan=plan, obstacles=obstacles)
+    boxes = _scene(twin, obstacles, plan)
+    traj, provenance = trajectory_from_plan(plan, start_q=cfg.start_q, obstacles=boxes)
+    report = validate_trajectory(traj, cfg, plan=plan, obstacles=boxes)
     target = Path(out) if out is not None else default_output(path, fmt)
     return export_trajectory(traj, fmt, target, report, force=force, source_plan=path,
-                             plan_sha256=plan.sha256(), provenance=provenance)
+                             plan_sha256=plan.sha256(),
+                             provenance={**provenance, "twin": None if twin is None else str(twin)})
 
 
 def export_from_file(
@@ -120,6 +163,7 @@ def export_from_file(
     force: bool = False,
     obstacles: Sequence[Box] | None = None,
     plan_path: str | Path | None = None,
+    twin: str | Path | None = None,
 ) -> ExportResult:
     """Re-export an existing trajectory file (any format) after validating it.
 
@@ -130,7 +174,7 @@ def export_from_file(
     src = Path(trajectory_path)
     traj = read_trajectory(src)
     plan = load_plan(plan_path) if plan_path is not None else None
-    report = validate_trajectory(traj, config, plan=plan, obstacles=obstacles)
+    report = validate_trajectory(traj, config, plan=plan, obstacles=_scene(twin, obstacles, plan))
     target = Path(out) if out is not None else default_output(src, fmt)
     if target.resolve() == src.resolve():
         raise ConfigError(f"output {str(target)!r} is the input file; choose another with -o")

@@ -71,7 +71,8 @@ _NO_EVENT = "none"
 POSITION_FORMAT = "%.12f"
 """printf format of positions, velocities and accelerations (1e-12 resolution keeps the
 third finite difference at 1 kHz accurate to about 1e-2 rad/s^3)."""
-GRIPPER_FORMAT = "%.6f"
+GRIPPER_FORMAT = "%r"
+"""Gripper columns: Python's shortest round-trip representation (exact)."""
 TIME_FORMAT = "%.3f"
 
 

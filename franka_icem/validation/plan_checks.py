@@ -17,6 +17,7 @@ import numpy as np
 from numpy.typing import NDArray
 
 from franka_icem.cartesian_plan import CartesianPlan
+from franka_icem.gripper import HAND_MAX_WIDTH, GripperAction
 from franka_icem.validation.context import CheckContext
 from franka_icem.validation.report import Violation, exceedances
 
@@ -53,18 +54,28 @@ def _nearest(points: Array, samples: Array) -> tuple[Array, NDArray[np.int64]]:
     return dist, idx
 
 
-def plan_gripper_events(plan: CartesianPlan) -> list[tuple[int, str]]:
-    """(step, ``"close"`` | ``"open"``) where the plan's gripper command changes sign.
+def plan_gripper_events(plan: CartesianPlan) -> tuple[bool, list[tuple[int, bool]]]:
+    """The plan's gripper state changes.
 
-    A command > 0 opens, <= 0 closes; the state before the first step is taken from the first
-    command, so only changes count.
+    The hand starts closed when the twin's finger opening is below half the stroke. A command
+    (> 0 open, <= 0 close) that differs from the current state changes it at that step.
+
+    Returns:
+        (initially closed, [(step, closed after the change), ...]).
     """
-    closed = plan.gripper <= 0.0
+    closed = bool(plan.gripper_width[0] < 0.5 * HAND_MAX_WIDTH)
+    initial = closed
     events = []
-    for k in range(1, closed.shape[0]):
-        if closed[k] != closed[k - 1]:
-            events.append((k, "close" if closed[k] else "open"))
-    return events
+    for k, command in enumerate((plan.gripper <= 0.0).tolist()):
+        if command != closed:
+            closed = command
+            events.append((k, closed))
+    return initial, events
+
+
+def _closes(action: GripperAction) -> bool:
+    """Whether the hand is closed after an action (a grasp, or a move to under half the stroke)."""
+    return action.kind == "grasp" or action.width < 0.5 * HAND_MAX_WIDTH
 
 
 def check_plan(ctx: CheckContext, plan: CartesianPlan) -> list[Violation]:
@@ -94,21 +105,29 @@ def check_plan(ctx: CheckContext, plan: CartesianPlan) -> list[Violation]:
         out.append(Violation(kind="plan_point_missed", joint=None, time=float(times[idx[k]]),
                              value=float(dist[k]), bound=tol, sample=int(idx[k]),
                              detail=f"plan step {k} at {np.round(plan.tcp[k], 4).tolist()} m"))
-    events = plan_gripper_events(plan)
-    acts = tl.gripper_actions
-    kinds = ["close" if a.kind == "grasp" else "open" for a in acts]
-    if [e for _, e in events] != kinds:
+    initial, events = plan_gripper_events(plan)
+    acts = list(zip(tl.action_rows, tl.gripper_actions, strict=True))
+    if len(acts) == len(events) + 1 and acts:
+        # the IK puts the hand in the plan's initial state after the move to the first pose
+        (first, _), act = acts[0]
+        at_start = float(np.linalg.norm(pos[max(first - 1, 0)] - plan.tcp[0])) <= tol
+        if at_start and _closes(act) == initial:
+            acts = acts[1:]
+    plan_states = ["close" if c else "open" for _, c in events]
+    traj_states = ["close" if _closes(a) else "open" for _, a in acts]
+    if plan_states != traj_states:
         out.append(Violation(
             kind="plan_gripper_mismatch", joint=None, time=float(times[0]), value=float(len(acts)),
             bound=float(len(events)),
-            detail=f"plan gripper events {[e for _, e in events]}, trajectory actions {kinds}",
+            detail=f"plan gripper changes {plan_states}, trajectory actions {traj_states}",
         ))
         return out
-    for (step, ev), (first, _) in zip(events, tl.action_rows, strict=True):
+    for (step, closed), ((first, _), _) in zip(events, acts, strict=True):
         row = max(first - 1, 0)
         d = float(np.linalg.norm(pos[row] - plan.tcp[step]))
         if d > tol:
+            what = "close" if closed else "open"
             out.append(Violation(kind="plan_gripper_mismatch", joint=None, time=float(times[row]), value=d,
                                  bound=tol, sample=row,
-                                 detail=f"gripper {ev} at plan step {step}: TCP {d:.4f} m from the plan's"))
+                                 detail=f"gripper {what} at plan step {step}: TCP {d:.4f} m from the plan's"))
     return out
