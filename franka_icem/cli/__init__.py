@@ -10,6 +10,7 @@ from franka_icem.cli import export as _export  # noqa: F401
 from franka_icem.cli import ik as _ik  # noqa: F401  (registers commands)
 from franka_icem.cli import info as _info  # noqa: F401  (registers commands)
 from franka_icem.cli import model as _model  # noqa: F401  (registers commands)
+from franka_icem.cli import replay as _replay  # noqa: F401  (registers commands)
 from franka_icem.cli import tasks as _tasks  # noqa: F401  (registers commands)
 from franka_icem.cli import validate as _validate  # noqa: F401
 from franka_icem.cli._app import app, main

@@ -11,8 +11,9 @@ from __future__ import annotations
 from franka_icem.replay.config import FEEDFORWARD_MODES, ReplayConfig
 from franka_icem.replay.contacts import ContactEvent, GraspWindow
 from franka_icem.replay.fr3_scene import FR3Scene, GeomRole, episode_from_dict
-from franka_icem.replay.replayer import episode_from_plan, replay_trajectory
+from franka_icem.replay.replayer import episode_from_plan, replay_file, replay_trajectory
 from franka_icem.replay.report import GripperOutcome, ReplayRecording, ReplayReport
+from franka_icem.replay.sources import ReplayInputs, find_plan, load_replay_inputs, resolve_twin
 
 __all__ = [
     "FEEDFORWARD_MODES",
@@ -22,9 +23,14 @@ __all__ = [
     "GraspWindow",
     "GripperOutcome",
     "ReplayConfig",
+    "ReplayInputs",
     "ReplayRecording",
     "ReplayReport",
     "episode_from_dict",
     "episode_from_plan",
+    "find_plan",
+    "load_replay_inputs",
+    "replay_file",
     "replay_trajectory",
+    "resolve_twin",
 ]

@@ -14,6 +14,7 @@ from __future__ import annotations
 
 import logging
 import time
+from pathlib import Path
 from typing import Any
 
 import mujoco
@@ -33,7 +34,7 @@ from franka_icem.tasks import Episode, StateBatch
 from franka_icem.trajectory_io.timeline import HOLD, estimate_derivatives, timeline_from_trajectory
 from franka_icem.twin.config import TwinConfig
 
-__all__ = ["episode_from_plan", "follow_segments", "path_distances", "replay_trajectory"]
+__all__ = ["episode_from_plan", "follow_segments", "path_distances", "replay_file", "replay_trajectory"]
 
 logger = logging.getLogger(__name__)
 
@@ -129,20 +130,24 @@ def _check_inputs(traj: JointTrajectory, plan: CartesianPlan, twin: TwinConfig, 
 def _grasp_windows(traj: JointTrajectory, action_rows: tuple[tuple[int, int], ...],
                    seg_rows: list[tuple[int, int]], targets: list[int | None], n_rows: int,
                    widths_before: list[float]) -> list[GraspWindow]:
-    """Windows from the approach before each closing action to the retreat after the next opening."""
+    """Windows from the approach before each closing action to the retreat after the next opening.
+
+    Rows are simulation steps; a contact recorded at step ``k`` is the state after row ``k - 1``,
+    so a window that covers rows ``a .. b`` spans steps ``a .. b + 1``.
+    """
     windows: list[GraspWindow] = []
     actions = traj.gripper_actions
     for i, target in enumerate(targets):
         if target is None:
             continue
         start_row = seg_rows[i][0] if i < len(seg_rows) else action_rows[i][0]
-        end_row = n_rows - 1
+        end_row = n_rows
         for j in range(i + 1, len(actions)):
             if actions[j].kind == "move" and actions[j].width > widths_before[j] + _WIDTH_CHANGE:
-                end_row = seg_rows[j + 1][1] if j + 1 < len(seg_rows) else n_rows - 1
+                end_row = seg_rows[j + 1][1] + 1 if j + 1 < len(seg_rows) else n_rows
                 break
             if _closes(actions[j], widths_before[j]):
-                end_row = action_rows[j][0]
+                end_row = action_rows[j][0] + 1
                 break
         windows.append(GraspWindow(object_index=target, t_start=start_row * SAMPLE_PERIOD,
                                    t_end=end_row * SAMPLE_PERIOD, action_index=i))
@@ -445,3 +450,36 @@ def _outcome(index: int, traj: JointTrajectory, data: mujoco.MjData, scene: FR3S
         settled = abs(width - act.width) <= _WIDTH_CHANGE or speed < _SETTLED_SPEED
     return GripperOutcome(index=index, action=act, t_start=t0, t_end=t1, final_width=width, grasped=grasped,
                           settled=settled, target_object=target)
+
+
+def replay_file(
+    trajectory_path: str | Path,
+    plan: str | Path | None = None,
+    twin: str | Path | None = None,
+    fmt: str | None = None,
+    config: ReplayConfig | None = None,
+) -> tuple[ReplayReport, FR3Scene]:
+    """Read a trajectory file (any exported format), find its plan and twin, and replay it.
+
+    Args:
+        trajectory_path: csv, libfranka, ros2 or json file.
+        plan: its plan (default: from the export manifest or beside the file; see
+            :mod:`franka_icem.replay.sources`).
+        twin: the twin file (default: the plan's).
+        fmt: the file's format (default: detected).
+        config: replay settings.
+
+    Returns:
+        (the report, the FR3 scene it was replayed in, for video).
+
+    Raises:
+        TrajectoryFormatError: when the file does not read as a trajectory.
+        ConfigError: when plan or twin cannot be found or do not belong to the trajectory.
+    """
+    from franka_icem.replay.sources import load_replay_inputs
+
+    inputs = load_replay_inputs(trajectory_path, plan, twin, fmt)
+    scene = FR3Scene(inputs.twin)
+    report = replay_trajectory(inputs.trajectory, inputs.plan, inputs.twin, config, scene=scene,
+                               source=inputs.source())
+    return report, scene

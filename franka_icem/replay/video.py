@@ -256,7 +256,7 @@ def render_plan_video(plan: CartesianPlan, twin: TwinConfig, path: str | Path,
         renderer.close()
     success = env.success()
     if deviation[0] > 1e-3:
-        logger.warning("the twin re-simulation leaves the plan's recorded TCP by up to %.1f mm",
+        logger.info("the twin re-simulation leaves the plan's recorded TCP by up to %.1f mm",
                        1e3 * deviation[0])
     logger.info("wrote %s: %d frames of the twin plan", out, n)
     return PlanVideo(path=out, frames=n, tcp_deviation_max=deviation[0], success=success)
