@@ -8,35 +8,12 @@ os.environ.setdefault("MUJOCO_GL", "egl")  # offscreen rendering without a displ
 
 import json
 from pathlib import Path
-from typing import TYPE_CHECKING, Annotated
+from typing import Annotated
 
 import typer
 from rich.table import Table
 
 from franka_icem.cli._app import app, console, handle_errors
-from franka_icem.errors import ConfigError
-
-if TYPE_CHECKING:
-    from franka_icem.twin.config import TwinConfig
-
-
-def resolve_twin(task: str | None, twin: Path | None) -> TwinConfig:
-    """The twin description for ``--task`` / ``--twin``: the user's file or the task's default.
-
-    Raises:
-        ConfigError: if neither is given, or the file is for another task.
-    """
-    from franka_icem.twin.config import default_twin, load_twin
-
-    if twin is not None:
-        cfg = load_twin(twin)
-        if task is not None and task != cfg.task:
-            raise ConfigError(f"--task {task!r} does not match the twin file {str(twin)!r}, which is for "
-                              f"task {cfg.task!r}")
-        return cfg
-    if task is None:
-        raise ConfigError("give --task (and optionally --twin FILE)")
-    return default_twin(task)
 
 
 @app.command("tasks")
@@ -76,12 +53,16 @@ def show_command(
     camera: Annotated[str, typer.Option("--camera", help="Camera: overview or top.")] = "overview",
     width: Annotated[int, typer.Option("--width", help="Image width in pixels.")] = 960,
     height: Annotated[int, typer.Option("--height", help="Image height in pixels.")] = 720,
+    workspace: Annotated[bool, typer.Option(
+        "--workspace", help="Draw the twin's TCP workspace box (the slide ranges).")] = False,
 ) -> None:
     """Render a task's scene offscreen, to check that the twin matches the real table."""
+    from franka_icem.twin.config import resolve_twin
     from franka_icem.twin.render import RenderConfig, render_scene, write_png
 
     cfg = resolve_twin(task, twin)
-    rc = RenderConfig(seed=seed, fr3=fr3, camera=camera, width=width, height=height)
+    rc = RenderConfig(seed=seed, fr3=fr3, camera=camera, width=width, height=height,
+                      show_workspace=workspace)
     path = write_png(render_scene(cfg, rc), output)
     source = cfg.source if cfg.source is not None else "(built in)"
     console.print(f"{'FR3' if fr3 else 'twin'} scene of task [bold]{cfg.task}[/] from {source}, "

@@ -90,22 +90,41 @@ def _set_options(spec: mujoco.MjSpec, cfg: TwinConfig) -> None:
     opt.solver = mujoco.mjtSolver.mjSOL_NEWTON
     opt.iterations = 50
     opt.ls_iterations = 20
+    _set_visual(spec, cfg)
+
+
+def _set_visual(spec: mujoco.MjSpec, cfg: TwinConfig) -> None:
     spec.visual.global_.offwidth = 1600
     spec.visual.global_.offheight = 1200
     spec.stat.center = [cfg.table.center[0], cfg.table.center[1], cfg.table.top_z + 0.2]
     spec.stat.extent = 1.2
 
 
+def _solid_inertia(obj: ObjectConfig) -> list[float]:
+    """Principal moments of inertia [kg m^2] of a uniform box or upright cylinder."""
+    m = obj.mass
+    x, y, z = obj.size
+    if obj.shape == "box":
+        return [m * (y * y + z * z) / 12.0, m * (x * x + z * z) / 12.0, m * (x * x + y * y) / 12.0]
+    r = 0.5 * x
+    side = m * (3.0 * r * r + z * z) / 12.0
+    return [side, side, 0.5 * m * r * r]
+
+
 def _add_object(world: mujoco.MjsBody, index: int, obj: ObjectConfig, pos: list[float]) -> None:
     name = f"{OBJECT_PREFIX}{index}"
     body = world.add_body(name=name, pos=pos)
+    # explicit inertia of a uniform solid, whatever the host model's compiler settings
+    body.explicitinertial = True
+    body.mass = obj.mass
+    body.ipos = [0.0, 0.0, 0.0]
+    body.inertia = _solid_inertia(obj)
     body.add_freejoint(name=f"{name}_joint")
     if obj.shape == "box":
         geom = body.add_geom(name=name, type=_BOX, size=[0.5 * s for s in obj.size])
     else:
         geom = body.add_geom(name=name, type=mujoco.mjtGeom.mjGEOM_CYLINDER,
                              size=[0.5 * obj.size[0], 0.5 * obj.size[2], 0.0])
-    geom.mass = obj.mass
     geom.friction = [obj.friction, 0.005, 0.0001]
     geom.condim = 3
     geom.rgba = list(obj.rgba)
@@ -210,8 +229,8 @@ def add_environment(spec: mujoco.MjSpec, cfg: TwinConfig, n_goals: int | None = 
         marker = cfg.objects[k] if k < cfg.n_objects else None
         _add_goal_marker(world, k, marker, [t.center[0], t.center[1], top + 0.3])
     target = np.array([0.5 * (cfg.gripper.bounds_low[0] + cfg.gripper.bounds_high[0]),
-                       0.5 * (cfg.gripper.bounds_low[1] + cfg.gripper.bounds_high[1]), top + 0.08])
-    eye = target + np.array([0.85, -0.75, 0.6])
+                       0.5 * (cfg.gripper.bounds_low[1] + cfg.gripper.bounds_high[1]), top + 0.2])
+    eye = target + np.array([1.1, -0.9, 0.95])
     world.add_camera(name="overview", pos=eye.tolist(), quat=_look_at_quat(eye, target), fovy=45.0)
     eye_top = target + np.array([0.001, 0.0, 1.5])
     world.add_camera(name="top", pos=eye_top.tolist(), quat=_look_at_quat(eye_top, target), fovy=45.0)
@@ -236,7 +255,7 @@ def build_twin_spec(cfg: TwinConfig) -> mujoco.MjSpec:
     position actuators (same names) and the gripper actuator ``fr3_gripper`` (control: opening
     width [m]) use the gains of ``cfg.physics`` (defaults: slides kp 2000 N/m, kv 100 N s/m,
     60 N; gripper kp 1000 N/m, kv 20 N s/m, 30 N), replacing whatever the hand file sets; the
-    finger joints get at least :data:`FINGER_ARMATURE`.
+    finger joints get ``cfg.physics.finger_damping`` and at least :data:`FINGER_ARMATURE`.
     The hand is gravity-compensated, as the real arm holds it.
 
     Returns:
@@ -278,6 +297,7 @@ def build_twin_spec(cfg: TwinConfig) -> mujoco.MjSpec:
         if finger is None:
             raise ModelError(f"the hand model has no joint 'fr3_finger_joint{k}'")
         finger.armature = max(finger.armature, FINGER_ARMATURE)
+        finger.damping = [cfg.physics.finger_damping, 0.0, 0.0]
     grip = spec.actuator("fr3_gripper")
     if grip is None:
         raise ModelError("the hand model has no actuator 'fr3_gripper'")
@@ -302,17 +322,18 @@ def build_twin_spec(cfg: TwinConfig) -> mujoco.MjSpec:
 def build_fr3_scene_spec(cfg: TwinConfig) -> mujoco.MjSpec:
     """The FR3 replay scene: our ``robots/fr3`` arm with hand at the origin, same environment.
 
+    The physics options (timestep, integrator) are the arm model's own; table, objects, shelf,
+    goal markers, cameras and lights come from :func:`add_environment`, as in the twin.
+
     Raises:
-        ModelError: if the FR3 model (``franka_icem.robot.load_fr3_spec``) is not available.
+        ModelError: if the FR3 model files (``robots/fr3``) are missing or do not parse.
     """
-    try:
-        from franka_icem.robot import load_fr3_spec  # type: ignore[attr-defined,unused-ignore]
-    except ImportError as exc:
-        raise ModelError("the FR3 model is not available (franka_icem.robot.load_fr3_spec); "
-                         "the FR3 scene needs robots/fr3") from exc
+    from franka_icem.robot import load_fr3_spec
+
     spec: mujoco.MjSpec = load_fr3_spec()
     spec.modelname = f"fr3_{cfg.task}"
-    _set_options(spec, cfg)
+    # keep the arm model's own physics options (its servos are tuned for its timestep)
+    _set_visual(spec, cfg)
     from franka_icem.tasks import get_task
 
     add_environment(spec, cfg, n_goals=max(1, get_task(cfg.task).n_goals))

@@ -25,6 +25,7 @@ import numpy as np
 from numpy.typing import NDArray
 
 from franka_icem.errors import ConfigError
+from franka_icem.gripper import HAND_MAX_WIDTH
 from franka_icem.paths import scenes_dir
 
 __all__ = [
@@ -41,6 +42,7 @@ __all__ = [
     "default_twin",
     "load_twin",
     "parse_twin",
+    "resolve_twin",
 ]
 
 Array = NDArray[np.float64]
@@ -52,8 +54,6 @@ OBJECT_SHAPES: tuple[str, ...] = ("box", "cylinder")
 """Object primitives: ``box`` (size = x, y, z edge lengths) and ``cylinder`` (size = diameter,
 diameter, height; the two diameters must be equal)."""
 
-HAND_MAX_WIDTH = 0.08
-"""Franka Hand stroke [m]; the twin gripper's finger opening lies in [0, HAND_MAX_WIDTH]."""
 
 _PALETTE: tuple[Rgba, ...] = (
     (0.85, 0.20, 0.18, 1.0),
@@ -76,6 +76,10 @@ class PhysicsConfig:
             the TCP moves about 0.029 m per step at full action (0.72 m/s), not the full
             ``action_scale``: the servo lags its target.
         gripper_kp, gripper_kv, gripper_force: gains and force limit [N] of the finger-width servo.
+        finger_damping: viscous damping [N s/m] of each finger joint in the twin. The FR3 model's
+            hand uses 1400 (with 70 N: the real hand's 0.1 m/s); the twin default 2 lets the fingers
+            close in about two control steps, since on the real robot every gripper action is a
+            blocking call between arm segments and its duration is not part of the plan.
     """
 
     timestep: float = 0.002
@@ -87,6 +91,7 @@ class PhysicsConfig:
     gripper_kp: float = 1000.0
     gripper_kv: float = 20.0
     gripper_force: float = 30.0
+    finger_damping: float = 2.0
 
     @property
     def control_dt(self) -> float:
@@ -517,6 +522,7 @@ def _read_physics(t: _Table | None) -> PhysicsConfig:
         gripper_kp=t.number("gripper_kp", 1000.0, lo=0.0, hi=1e5, lo_open=True, unit="N/m"),
         gripper_kv=t.number("gripper_kv", 20.0, lo=0.0, hi=1e4, unit="N s/m"),
         gripper_force=t.number("gripper_force", 30.0, lo=0.0, hi=70.0, lo_open=True, unit="N"),
+        finger_damping=t.number("finger_damping", 2.0, lo=0.0, hi=1e4, unit="N s/m"),
     )
     t.finish()
     return cfg
@@ -736,6 +742,27 @@ def default_twin(task_name: str) -> TwinConfig:
     if task_name not in TASK_NAMES:
         raise ConfigError(f"unknown task {task_name!r}; valid tasks: {', '.join(TASK_NAMES)}")
     return load_twin(scenes_dir() / f"{task_name}.toml")
+
+
+def resolve_twin(task: str | None, twin: str | Path | None) -> TwinConfig:
+    """The twin for a ``--task`` / ``--twin FILE`` pair of options: the file, else the default.
+
+    Args:
+        task: task name, or ``None`` to take the file's.
+        twin: a twin file, or ``None`` for ``scenes/<task>.toml``.
+
+    Raises:
+        ConfigError: if neither is given, or the file is for another task than ``task``.
+    """
+    if twin is not None:
+        cfg = load_twin(twin)
+        if task is not None and task != cfg.task:
+            raise ConfigError(f"--task {task!r} does not match the twin file {str(twin)!r}, which is "
+                              f"for task {cfg.task!r}")
+        return cfg
+    if task is None:
+        raise ConfigError("give --task (and optionally --twin FILE)")
+    return default_twin(task)
 
 
 # --------------------------------------------------------------------------------------------
