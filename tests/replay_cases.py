@@ -8,6 +8,8 @@ after the start, so the re-solved trajectory grasps beside the block.
 
 from __future__ import annotations
 
+import dataclasses
+import json
 from collections.abc import Sequence
 from typing import Any
 
@@ -113,6 +115,8 @@ def pick_place_plan(cfg: TwinConfig, ep: Episode, shift: Sequence[float] = (0.0,
         "seed": 0,
         "planner": "scripted (tests/replay_cases.py)",
         "twin_file": "scenes/pick_and_place.toml (default)",
+        "twin_sha256": None,
+        "twin": json.loads(json.dumps(dataclasses.asdict(cfg), default=str)),
         "episode": ep.to_dict(),
         "shift": d.tolist(),
     }

@@ -26,6 +26,7 @@ from franka_icem.cartesian_plan import CartesianPlan, save_plan
 from franka_icem.cli import app
 from franka_icem.errors import ConfigError
 from franka_icem.gripper import GripperAction
+from franka_icem.io_utils import sha256_file
 from franka_icem.joint_trajectory import JointTrajectory
 from franka_icem.replay import (
     FR3Scene,
@@ -38,10 +39,11 @@ from franka_icem.replay import (
     load_replay_inputs,
     replay_file,
     replay_trajectory,
-    resolve_twin,
+    twin_for_plan,
 )
 from franka_icem.replay.contacts import ContactRecorder, classify_contacts
 from franka_icem.replay.replayer import path_distances
+from franka_icem.replay.sources import twin_from_record
 from franka_icem.trajectory_io import write_trajectory
 from franka_icem.twin import TwinEnv
 from tests import replay_cases as rc
@@ -285,23 +287,28 @@ def test_plan_and_twin_are_found_from_the_file(tmp_path: Path) -> None:
     assert inputs.twin == rc.twin()
 
 
-def test_twin_changed_since_planning_is_refused(tmp_path: Path) -> None:
+def test_twin_is_the_one_the_plan_was_made_in(tmp_path: Path) -> None:
     plan, _ = case("good")
     text = (ROOT / "scenes" / "pick_and_place.toml").read_text()
     twin_file = tmp_path / "twin.toml"
     twin_file.write_text(text)
-    import hashlib
-
-    meta = {**plan.metadata, "twin_file": str(twin_file),
-            "twin_sha256": hashlib.sha256(twin_file.read_bytes()).hexdigest()}
+    meta = {**plan.metadata, "twin_file": str(twin_file), "twin_sha256": sha256_file(twin_file)}
     recorded = dataclasses.replace(plan, metadata=meta)
-    cfg, path, _ = resolve_twin(recorded)
+    cfg, path, _ = twin_for_plan(recorded)
     assert path == twin_file and cfg.table == rc.twin().table
+    # the file changed after planning: the plan's recorded copy is used, and said so
     twin_file.write_text(text.replace("friction = 1.0", "friction = 0.8", 1))
+    cfg, path, notes = twin_for_plan(recorded)
+    assert path is None and cfg.table.friction == 1.0
+    assert any("changed since the plan" in n for n in notes)
+    assert twin_from_record(plan.metadata["twin"]) == dataclasses.replace(rc.twin(), source=None,
+                                                                          source_sha256=None)
+    # ... and without a recorded copy it is refused
+    bare = dataclasses.replace(recorded, metadata={k: v for k, v in meta.items() if k != "twin"})
     with pytest.raises(ConfigError, match="changed since the plan"):
-        resolve_twin(recorded)
-    _, _, notes = resolve_twin(recorded, twin=twin_file)  # explicit: used, with a note
-    assert any("differs" in n for n in notes)
+        twin_for_plan(bare)
+    _, path, notes = twin_for_plan(bare, twin=twin_file)  # explicit: used, with a note
+    assert path == twin_file and any("differs" in n for n in notes)
 
 
 @pytest.mark.slow

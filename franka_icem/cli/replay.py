@@ -176,12 +176,12 @@ def show_plan(
     """Render a plan as the twin executed it (its actions re-simulated from its episode), with
     the same camera as ``replay --video``, to compare twin and FR3 side by side."""
     from franka_icem.cartesian_plan import load_plan
-    from franka_icem.replay.sources import resolve_twin
+    from franka_icem.replay.sources import twin_for_plan
     from franka_icem.replay.video import render_plan_video
 
     video_cfg = _video_config(fps, width, height, camera, speed)
     p = load_plan(plan)
-    cfg, _, notes = resolve_twin(p, twin, plan)
+    cfg, _, notes = twin_for_plan(p, twin, plan)
     result = render_plan_video(p, cfg, video, video_cfg)
     for note in notes:
         console.print(f"[dim]{escape(note)}[/]")

@@ -13,7 +13,7 @@ from franka_icem.replay.contacts import ContactEvent, GraspWindow
 from franka_icem.replay.fr3_scene import FR3Scene, GeomRole, episode_from_dict
 from franka_icem.replay.replayer import episode_from_plan, replay_file, replay_trajectory
 from franka_icem.replay.report import GripperOutcome, ReplayRecording, ReplayReport
-from franka_icem.replay.sources import ReplayInputs, find_plan, load_replay_inputs, resolve_twin
+from franka_icem.replay.sources import ReplayInputs, find_plan, load_replay_inputs, twin_for_plan
 
 __all__ = [
     "FEEDFORWARD_MODES",
@@ -32,5 +32,5 @@ __all__ = [
     "load_replay_inputs",
     "replay_file",
     "replay_trajectory",
-    "resolve_twin",
+    "twin_for_plan",
 ]

@@ -10,7 +10,8 @@ A trajectory file links back to its plan through
 
 Either is accepted only when the trajectory's ``plan_sha256`` (when it records one) matches.
 ``--plan`` overrides both. The twin comes from the plan's ``metadata["twin_file"]`` (checked
-against ``twin_sha256`` and the twin description recorded in the plan) unless ``--twin`` is given.
+against ``twin_sha256`` and the twin description recorded in the plan, which is used when the file
+is gone or changed) unless ``--twin`` is given.
 """
 
 from __future__ import annotations
@@ -29,7 +30,8 @@ from franka_icem.joint_trajectory import JointTrajectory
 from franka_icem.trajectory_io import read_trajectory
 from franka_icem.twin.config import TwinConfig, default_twin, load_twin
 
-__all__ = ["PLAN_SUFFIX", "ReplayInputs", "find_plan", "load_replay_inputs", "resolve_twin"]
+__all__ = ["PLAN_SUFFIX", "ReplayInputs", "find_plan", "load_replay_inputs", "twin_for_plan",
+           "twin_from_record"]
 
 logger = logging.getLogger(__name__)
 
@@ -151,64 +153,127 @@ def _twin_differences(cfg: TwinConfig, recorded: Any) -> list[str]:
     return sorted(k for k in set(now) | set(rec) if now.get(k) != rec.get(k))
 
 
-def resolve_twin(plan: CartesianPlan, twin: str | Path | None = None,
-                 plan_path: str | Path | None = None) -> tuple[TwinConfig, Path | None, list[str]]:
-    """The twin description of a plan's scene.
+def _tuples(value: Any) -> Any:
+    if isinstance(value, list):
+        return tuple(_tuples(v) for v in value)
+    if isinstance(value, dict):
+        return {k: _tuples(v) for k, v in value.items()}
+    return value
+
+
+def twin_from_record(data: dict[str, Any]) -> TwinConfig:
+    """The twin description a plan recorded (``metadata["twin"]``, the planner's
+    ``asdict(TwinConfig)``), checked like a twin file.
+
+    Raises:
+        ConfigError: when the record is not a twin description or fails the twin's checks.
+    """
+    from franka_icem.tasks import get_task
+    from franka_icem.twin.config import (
+        GoalConfig,
+        GripperConfig,
+        ObjectConfig,
+        PhysicsConfig,
+        SamplingConfig,
+        ShelfConfig,
+        ShelfLayer,
+        TableConfig,
+        check_twin,
+    )
+
+    if not isinstance(data, dict):
+        raise ConfigError(f"the plan's recorded twin must be a JSON object, got {type(data).__name__}")
+    d = _tuples(data)
+    try:
+        shelf = d.get("shelf")
+        cfg = TwinConfig(
+            task=str(d["task"]),
+            table=TableConfig(**d["table"]),
+            gripper=GripperConfig(**d["gripper"]),
+            objects=tuple(ObjectConfig(**o) for o in d["objects"]),
+            goals=None if d.get("goals") is None else GoalConfig(**d["goals"]),
+            sampling=SamplingConfig(**d.get("sampling", {})),
+            physics=PhysicsConfig(**d.get("physics", {})),
+            shelf=None if shelf is None else ShelfConfig(
+                layers=tuple(ShelfLayer(**layer) for layer in shelf["layers"]),
+                **{k: v for k, v in shelf.items() if k != "layers"}),
+            description=str(d.get("description", "")),
+        )
+    except (KeyError, TypeError, ValueError) as exc:
+        raise ConfigError(f"the plan's recorded twin is not a twin description: {exc}") from exc
+    check_twin(cfg, origin="the plan's recorded twin")
+    get_task(cfg.task).check_config(cfg, origin="the plan's recorded twin")
+    return cfg
+
+
+def twin_for_plan(plan: CartesianPlan, twin: str | Path | None = None,
+                  plan_path: str | Path | None = None) -> tuple[TwinConfig, Path | None, list[str]]:
+    """The twin description a plan was made in.
+
+    Order: an explicit ``twin`` file (used even when it differs from the plan's, with a note);
+    the plan's ``twin_file`` (``scenes/<task>.toml (default)`` for the default twin) when it
+    exists and still matches the plan's ``twin_sha256`` and recorded copy ``metadata["twin"]``;
+    otherwise that recorded copy (with a note); a plan that records neither gets the task's
+    default twin (with a note).
 
     Args:
         plan: the plan.
-        twin: an explicit twin file (``--twin``); used even when it differs from the plan's, with
-            a note.
+        twin: an explicit twin file (``--twin``).
         plan_path: where the plan was read from (a relative ``twin_file`` is also tried there).
 
     Returns:
-        (twin config, its file, notes).
+        (twin config, its file or None for the recorded copy, notes).
 
     Raises:
-        ConfigError: when the plan's twin cannot be found, or it changed since the plan was made.
+        ConfigError: when the plan's twin file changed or is missing and the plan holds no copy,
+            or the twin is for another task.
     """
     notes: list[str] = []
     recorded_hash = plan.metadata.get("twin_sha256")
     recorded = plan.metadata.get("twin")
     if twin is not None:
         cfg = load_twin(twin)
-        path: Path | None = Path(twin)
         if recorded_hash and sha256_file(twin) != recorded_hash:
             notes.append(f"twin {twin} differs from the file the plan was made in (twin_sha256)")
         diff = _twin_differences(cfg, recorded)
         if diff:
             notes.append(f"twin {twin} differs from the plan's recorded twin in: {', '.join(diff)}")
-        return _check_task(cfg, plan, str(twin)), path, notes
+        return _check_task(cfg, plan, str(twin)), Path(twin), notes
     name = plan.metadata.get("twin_file")
-    if not name:
-        cfg = default_twin(plan.task)
-        notes.append(f"the plan names no twin file; using the default twin of {plan.task!r}")
-        return _check_task(cfg, plan, "default twin"), cfg.source, notes
-    name = str(name)
-    if name.endswith(_DEFAULT_MARK):
-        cfg = default_twin(plan.task)
-        path = cfg.source
-        origin = f"default twin {path}"
-    else:
-        cands = [Path(name)]
+    problem: str | None = None
+    found: Path | None = None
+    if name and str(name).endswith(_DEFAULT_MARK):
+        found = default_twin(plan.task).source
+    elif name:
+        cands = [Path(str(name))]
         if plan_path is not None:
-            cands += [Path(plan_path).parent / name, Path(plan_path).parent / Path(name).name]
+            cands += [Path(plan_path).parent / str(name), Path(plan_path).parent / Path(str(name)).name]
         found = next((c for c in cands if c.is_file()), None)
         if found is None:
-            raise ConfigError(f"the plan's twin file {name!r} does not exist (tried "
-                              f"{', '.join(str(c) for c in cands)}); pass it with --twin")
-        if recorded_hash and sha256_file(found) != recorded_hash:
-            raise ConfigError(f"twin file {str(found)!r} changed since the plan was made (its sha256 differs "
-                              "from the plan's twin_sha256); pass --twin to replay in it anyway")
+            tried = ", ".join(map(str, cands))
+            problem = f"the plan's twin file {str(name)!r} does not exist (tried {tried})"
+    if found is not None:
         cfg = load_twin(found)
-        path = found
-        origin = f"twin {found}"
-    diff = _twin_differences(cfg, recorded)
-    if diff:
-        raise ConfigError(f"{origin} differs from the twin the plan was made in ({', '.join(diff)}); pass "
-                          "--twin to replay in it anyway")
-    notes.append(f"{origin} from the plan")
-    return _check_task(cfg, plan, origin), path, notes
+        diff = _twin_differences(cfg, recorded)
+        if recorded_hash and sha256_file(found) != recorded_hash:
+            problem = f"twin file {str(found)!r} changed since the plan was made (sha256 differs)"
+        elif diff:
+            problem = (f"twin file {str(found)!r} differs from the twin the plan was made in "
+                       f"({', '.join(diff)})")
+        else:
+            notes.append(f"twin {found} from the plan")
+            return _check_task(cfg, plan, str(found)), found, notes
+    if isinstance(recorded, dict):
+        cfg = twin_from_record(recorded)
+        if problem:
+            notes.append(problem)
+        notes.append("using the twin description recorded in the plan")
+        return _check_task(cfg, plan, "the plan's recorded twin"), None, notes
+    if problem:
+        raise ConfigError(f"{problem}, and the plan holds no copy of its twin; pass --twin")
+    cfg = default_twin(plan.task)
+    notes.append(f"the plan names no twin; using the default twin of {plan.task!r}")
+    return _check_task(cfg, plan, "default twin"), cfg.source, notes
 
 
 def _check_task(cfg: TwinConfig, plan: CartesianPlan, origin: str) -> TwinConfig:
@@ -252,7 +317,7 @@ def load_replay_inputs(
         plan_path, found = find_plan(path, traj)
         notes += found
     plan_obj = load_plan(plan_path)
-    cfg, twin_path, twin_notes = resolve_twin(plan_obj, twin, plan_path)
+    cfg, twin_path, twin_notes = twin_for_plan(plan_obj, twin, plan_path)
     notes += twin_notes
     return ReplayInputs(trajectory=traj, plan=plan_obj, twin=cfg, trajectory_path=path, plan_path=plan_path,
                         twin_path=twin_path, notes=tuple(notes))

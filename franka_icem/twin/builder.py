@@ -159,9 +159,6 @@ def add_environment(spec: mujoco.MjSpec, cfg: TwinConfig, n_goals: int | None = 
         n_goals: number of goal markers (default: one per object, at least one).
     """
     world = spec.worldbody
-    # the robot files set inertiafromgeom="false" (every link has an explicit inertial); the
-    # objects get theirs from their geoms
-    spec.compiler.inertiafromgeom = mujoco.mjtInertiaFromGeom.mjINERTIAFROMGEOM_AUTO
     t = cfg.table
     top = t.top_z
     yaw_quat = [math.cos(0.5 * t.yaw), 0.0, 0.0, math.sin(0.5 * t.yaw)]
