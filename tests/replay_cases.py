@@ -128,3 +128,40 @@ def trajectory(plan: CartesianPlan, obstacles: Any = None) -> JointTrajectory:
     """IK (mink, default settings) and retiming of a plan."""
     path = plan_to_joint_path(plan, IKConfig(), obstacles=obstacles)
     return retime(path)
+
+
+def scripted_twin_plan(task: str, seed: int, max_steps: int | None = None) -> CartesianPlan:
+    """A plan recorded from the twin executing the task's scripted policy, with the metadata the
+    planner writes (seed, default twin file, recorded twin, episode).
+
+    The episode ends once the task is solved and every object has been placed (or after
+    ``max_steps``, default three times the task's episode length).
+    """
+    from franka_icem.tasks.scripted import scripted_policy
+    from franka_icem.twin import TwinEnv
+
+    cfg = default_twin(task)
+    env = TwinEnv(cfg)
+    ep = env.reset(seed)
+    policy = scripted_policy(task, cfg, ep)
+    tcp, width, actions = [env.tcp], [env.finger_width], []
+    limit = max_steps or 3 * env.task.default_episode_length
+    for _ in range(limit):
+        a = policy(env.state())
+        env.step(a)
+        actions.append(a)
+        tcp.append(env.tcp)
+        width.append(env.finger_width)
+        if env.success() and getattr(policy, "index", ep.n_objects) >= ep.n_objects:
+            break
+    acts = np.array(actions)
+    meta: dict[str, Any] = {
+        "seed": seed,
+        "planner": f"scripted {task} policy (tests/replay_cases.py)",
+        "twin_file": f"scenes/{task}.toml (default)",
+        "twin_sha256": None,
+        "twin": json.loads(json.dumps(dataclasses.asdict(cfg), default=str)),
+        "episode": ep.to_dict(),
+    }
+    return CartesianPlan(tcp=np.array(tcp), gripper=acts[:, 3], gripper_width=np.array(width), actions=acts,
+                         dt=env.control_dt, task=task, success=env.success(), metadata=meta)

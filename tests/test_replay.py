@@ -45,7 +45,7 @@ from franka_icem.replay.contacts import ContactRecorder, classify_contacts
 from franka_icem.replay.replayer import path_distances
 from franka_icem.replay.sources import twin_from_record
 from franka_icem.trajectory_io import write_trajectory
-from franka_icem.twin import TwinEnv
+from franka_icem.twin import TwinEnv, default_twin
 from tests import replay_cases as rc
 
 ROOT = Path(__file__).resolve().parents[1]
@@ -259,8 +259,6 @@ def test_mismatched_inputs_are_refused() -> None:
     with pytest.raises(ConfigError, match="plan_sha256"):
         replay_trajectory(traj, shifted_plan, rc.twin(), scene=scene())
     with pytest.raises(ConfigError, match="task"):
-        from franka_icem.twin import default_twin
-
         replay_trajectory(traj, plan, default_twin("push"))
     no_episode = dataclasses.replace(plan, metadata={})
     with pytest.raises(ConfigError, match="episode"):
@@ -328,6 +326,19 @@ def test_every_exported_format_replays_alike(tmp_path: Path) -> None:
         assert rep.source["plan"] == str(plan_path)
         errors.append(rep.object_errors[0])
     assert_allclose(errors, report("good").object_errors[0], atol=1e-6)
+
+
+@pytest.mark.slow
+@pytest.mark.parametrize(("task", "seed"), [("push", 0), ("pick_and_place", 3), ("stack", 0), ("shelf1", 0)])
+def test_scripted_twin_plans_solve_their_task_on_the_fr3(task: str, seed: int) -> None:
+    """The sim-to-sim proof on the twin's own scripted executions: twin plan -> IK -> retiming ->
+    replay on the FR3 in the FR3 scene of the same twin."""
+    plan = rc.scripted_twin_plan(task, seed)
+    assert plan.success, f"the scripted policy does not solve {task} seed {seed} in the twin"
+    cfg = rc.twin() if task == "pick_and_place" else default_twin(task)
+    rep = replay_trajectory(rc.trajectory(plan), plan, cfg)
+    assert rep.passed, rep.summary()
+    assert np.max(rep.joint_tracking_max) < 3e-3 and rep.tcp_tracking_max < 3e-3
 
 
 # --- CLI, video and plots --------------------------------------------------------------------------
