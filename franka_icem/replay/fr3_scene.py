@@ -2,7 +2,7 @@
 
 The scene is :func:`franka_icem.twin.builder.build_fr3_scene_spec` (our ``robots/fr3`` arm at the
 origin with exactly the twin's table, shelf and objects), simulated at the FR3's command period:
-one 1 ms MuJoCo step per trajectory sample, whatever timestep the twin itself uses.
+one 1 ms MuJoCo step per trajectory sample (the arm model's own timestep, whatever the twin uses).
 """
 
 from __future__ import annotations
@@ -16,6 +16,7 @@ import numpy as np
 from numpy.typing import NDArray
 
 from franka_icem.errors import ConfigError, ModelError
+from franka_icem.gripper import HAND_MAX_WIDTH
 from franka_icem.joint_trajectory import SAMPLE_PERIOD
 from franka_icem.limits import ARM_JOINT_NAMES, FINGER_JOINT_NAMES, FR3_LIMITS
 from franka_icem.tasks import Episode, StateBatch, Task, get_task
@@ -220,8 +221,8 @@ class FR3Scene:
             j = int(bad[0])
             raise ConfigError(f"start configuration {ARM_JOINT_NAMES[j]} = {q[j]:.4f} rad is outside "
                               f"[{self.q_min[j]:.4f}, {self.q_max[j]:.4f}]")
-        if not (np.isfinite(width) and 0.0 <= width <= 0.08):
-            raise ConfigError(f"start gripper width must lie in [0, 0.08] m, got {width!r}")
+        if not (np.isfinite(width) and 0.0 <= width <= HAND_MAX_WIDTH):
+            raise ConfigError(f"start gripper width must lie in [0, {HAND_MAX_WIDTH}] m, got {width!r}")
         if episode.n_objects != self.cfg.n_objects:
             raise ConfigError(f"the plan's episode has {episode.n_objects} object(s), the twin "
                               f"{self.cfg.n_objects}")

@@ -101,7 +101,7 @@ def _tracking(path: Path, report: ReplayReport, rec: ReplayRecording) -> Path:
         ax.plot(rec.t, err[:, j], lw=0.8, label=ARM_JOINT_NAMES[j])
     tol = 1e3 * float(report.config.get("joint_tracking_tolerance", np.nan))
     ax.axhline(tol, **_LIM)
-    ax.axhline(-tol, **_LIM)
+    ax.axhline(-tol, **{**_LIM, "label": None})
     ax.set_ylabel("q_sim - q_ref\n[mrad]")
     ax.legend(fontsize=7, ncol=7, loc="upper right")
     ax = axes[1, 0]

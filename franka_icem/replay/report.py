@@ -75,7 +75,9 @@ class GripperOutcome:
         final_width: [m] finger opening at the end of the hold.
         grasped: for a grasp, whether ``width - epsilon_inner < final_width < width +
             epsilon_outer`` (libfranka's success test); None for a move.
-        settled: whether the fingers had stopped (< 1 mm/s) by the end of the hold.
+        settled: whether the call had finished by the end of the hold: a move within 1 mm of its
+            width (or stopped against something), a grasp blocked and squeezing with 95 % of its
+            force.
         target_object: the object the fingers close on (closing actions), else None.
     """
 
