@@ -2,6 +2,7 @@
 
 from __future__ import annotations
 
+import dataclasses
 import json
 import os
 from pathlib import Path
@@ -226,3 +227,81 @@ def test_start_configuration_option(traj: JointTrajectory, tmp_path: Path) -> No
     assert res.exit_code == 1
     kinds = {v["kind"] for v in json.loads(res.output)["violations"]}
     assert kinds == {"start_configuration"}
+
+
+# --- from a plan: IK, time parameterisation, validation, export ----------------------------------
+PLANS = Path(__file__).parent / "data" / "plans"
+
+
+@pytest.fixture(scope="module")
+def plan_export(tmp_path_factory: pytest.TempPathFactory) -> Path:
+    """``franka-icem export --format csv`` with the newest plan under trajectories/."""
+    import shutil
+
+    root = tmp_path_factory.mktemp("trajectories")
+    shutil.copy(PLANS / "stack.plan.json", root / "stack.plan.json")
+    old = os.environ.get("FRANKA_ICEM_TRAJECTORIES")
+    os.environ["FRANKA_ICEM_TRAJECTORIES"] = str(root)
+    try:
+        res = runner.invoke(app, ["export", "--format", "csv"])
+    finally:
+        if old is None:
+            del os.environ["FRANKA_ICEM_TRAJECTORIES"]
+        else:
+            os.environ["FRANKA_ICEM_TRAJECTORIES"] = old
+    assert res.exit_code == 0, res.output
+    return root / "stack.csv"
+
+
+def test_export_from_the_newest_plan(plan_export: Path) -> None:
+    manifest = load_manifest(manifest_path(plan_export))
+    assert manifest["status"] == "validated"
+    assert manifest["source_plan"]["path"].endswith("stack.plan.json")
+    assert manifest["source_plan"]["file_sha256"] == sha256_file(plan_export.parent / "stack.plan.json")
+    assert manifest["validation"]["checks"]["plan"] == "passed"
+    assert manifest["robot_model"]["urdf_sha256"]
+    assert verify_manifest(manifest_path(plan_export)) == []
+    traj = read_trajectory(plan_export)
+    assert [a.kind for a in traj.gripper_actions] == ["move", "grasp", "move", "grasp", "move"]
+
+
+def test_plan_checks_catch_a_trajectory_that_does_not_follow_its_plan(plan_export: Path) -> None:
+    from franka_icem.cartesian_plan import load_plan
+    from franka_icem.validation import validate_file
+
+    plan = load_plan(PLANS / "stack.plan.json")
+    assert validate_file(plan_export, CONFIG, plan=plan).passed
+    moved = dataclasses.replace(plan, tcp=plan.tcp + np.array([0.0, 0.03, 0.0]))
+    report = validate_file(plan_export, CONFIG, plan=moved)
+    assert {"plan_point_missed"} <= report.kinds()
+    other = load_plan(PLANS / "push.plan.json")
+    report = validate_file(plan_export, CONFIG, plan=other)
+    assert not report.passed and report.kinds() & {"plan_point_missed", "plan_deviation",
+                                                   "plan_gripper_mismatch"}
+    flipped = dataclasses.replace(plan, gripper=np.where(np.arange(plan.num_steps) > plan.num_steps - 5,
+                                                         -1.0, plan.gripper))
+    assert "plan_gripper_mismatch" in validate_file(plan_export, CONFIG, plan=flipped).kinds()
+
+
+def test_twin_scene_becomes_obstacles() -> None:
+    from franka_icem.paths import scenes_dir
+    from franka_icem.validation.scene import obstacles_from_twin
+
+    boxes = obstacles_from_twin(scenes_dir() / "stack.toml")
+    assert [b.name for b in boxes] == ["table"]  # object starts are sampled: unknown without a plan
+    table = boxes[0]
+    assert_allclose(table.position + np.array([0, 0, table.half_extents[2]]), [0.45, 0.0, 0.0], atol=1e-12)
+    assert_allclose(table.half_extents, [0.65, 0.6, 0.02])
+    from franka_icem.cartesian_plan import load_plan
+
+    plan = load_plan(PLANS / "stack.plan.json")
+    episode = {"object_start": [[0.5, 0.1, 0.025, 1, 0, 0, 0], [0.45, -0.1, 0.025, 1, 0, 0, 0]],
+               "object_size": [[0.05, 0.05, 0.05]] * 2}
+    with_objects = obstacles_from_twin(scenes_dir() / "stack.toml",
+                                       dataclasses.replace(plan, metadata={"episode": episode}))
+    objects = [b for b in with_objects if b.kind == "object"]
+    assert [b.name for b in objects] == ["object0", "object1"]
+    assert_allclose(objects[1].position, [0.45, -0.1, 0.025])
+    assert objects[0].mass == pytest.approx(0.1)
+    shelf = obstacles_from_twin(scenes_dir() / "shelf1.toml")
+    assert any(b.kind == "shelf" for b in shelf)

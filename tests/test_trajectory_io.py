@@ -223,3 +223,20 @@ def test_hold_rows_that_move_are_rejected_by_the_strict_reader(traj: JointTrajec
     message = rf"t\.csv:{first + 3}: the arm moves during the gripper grasp"
     with pytest.raises(TrajectoryFormatError, match=message):
         read_trajectory(path)
+
+
+def test_ros2_fast_reader_equals_the_yaml_parser(traj: JointTrajectory, tmp_path: Path) -> None:
+    from franka_icem.trajectory_io.ros2_format import read_ros2
+
+    path = tmp_path / "t.yaml"
+    write_trajectory(traj, path, "ros2")
+    fast, slow = read_ros2(path, fast=True), read_ros2(path, fast=False)
+    for name in ("t", "q", "dq", "ddq", "segment"):
+        assert_array_equal(getattr(fast, name), getattr(slow, name))
+    assert fast.gripper_actions == slow.gripper_actions and fast.action_rows == slow.action_rows
+    assert fast.joint_names == slow.joint_names and fast.metadata == slow.metadata
+    # a file edited by hand (a comment inserted) still reads, through the YAML parser
+    text = path.read_text().replace("  points:\n", "  points:  # edited\n", 1)
+    edited = tmp_path / "edited.yaml"
+    edited.write_text(text)
+    assert_array_equal(read_ros2(edited).q, slow.q)

@@ -1,9 +1,13 @@
-"""Shared low-level CSV reading: cells with line numbers, numbers with located errors."""
+"""Shared low-level CSV reading: cells with line numbers, numbers with located errors.
+
+Unquoted files (everything franka-icem writes, and most others) are split on commas and parsed
+by numpy's C reader; files with quotes go through the csv module.
+"""
 
 from __future__ import annotations
 
 import csv
-from dataclasses import dataclass
+from dataclasses import dataclass, field
 from pathlib import Path
 
 import numpy as np
@@ -16,21 +20,40 @@ __all__ = ["CsvTable", "format_rows", "parse_numbers", "read_csv_table"]
 Array = NDArray[np.float64]
 
 
-@dataclass(frozen=True)
+@dataclass
 class CsvTable:
-    """The cells of a CSV file.
+    """The data lines of a CSV file.
 
     Attributes:
         header: the header cells, or None when the first content line is all numbers.
-        rows: data rows as lists of cells (stripped).
-        lines: 1-based line number of each data row.
+        data: the data lines (unquoted text, or re-joined cells of a quoted file).
+        lines: 1-based line number of each data line.
         header_line: 1-based line number of the header (0 when there is none).
+        width: cells per line.
     """
 
     header: list[str] | None
-    rows: list[list[str]]
+    data: list[str]
     lines: list[int]
     header_line: int
+    width: int
+    _rows: list[list[str]] | None = field(default=None, repr=False)
+
+    @property
+    def num_rows(self) -> int:
+        """Number of data rows."""
+        return len(self.data)
+
+    @property
+    def rows(self) -> list[list[str]]:
+        """Data rows as stripped cells (split on first use)."""
+        if self._rows is None:
+            self._rows = [[c.strip() for c in line.split(",")] for line in self.data]
+        return self._rows
+
+    def column(self, c: int) -> list[str]:
+        """The stripped cells of one column."""
+        return [row[c] for row in self.rows]
 
 
 def _is_number(cell: str) -> bool:
@@ -54,30 +77,35 @@ def read_csv_table(path: Path) -> CsvTable:
         text = path.read_text(encoding="utf-8")
     except UnicodeDecodeError as exc:
         raise TrajectoryFormatError(f"{path}: not a UTF-8 text file ({exc})") from exc
+    raw = text.splitlines()
+    if '"' in text:
+        raw = [",".join(c.strip() for c in cells) for cells in csv.reader(raw)]
     header: list[str] | None = None
     header_line = 0
-    rows: list[list[str]] = []
+    data: list[str] = []
     lines: list[int] = []
     width = -1
-    for lineno, cells in enumerate(csv.reader(text.splitlines()), start=1):
-        cells = [c.strip() for c in cells]
-        if not cells or all(c == "" for c in cells) or cells[0].startswith("#"):
+    for lineno, line in enumerate(raw, start=1):
+        stripped = line.strip()
+        if not stripped or stripped.startswith("#") or not stripped.replace(",", "").strip():
             continue
+        n = line.count(",") + 1
         if width < 0:
-            width = len(cells)
+            width = n
+            cells = [c.strip() for c in line.split(",")]
             if not all(_is_number(c) for c in cells):
                 header, header_line = cells, lineno
                 continue
-        if len(cells) != width:
+        if n != width:
             raise TrajectoryFormatError(
-                f"{path}:{lineno}: {len(cells)} cells, expected {width} like the "
+                f"{path}:{lineno}: {n} cells, expected {width} like the "
                 f"{'header' if header is not None else 'first row'}"
             )
-        rows.append(cells)
+        data.append(line)
         lines.append(lineno)
-    if not rows:
+    if not data:
         raise TrajectoryFormatError(f"{path}: no data rows")
-    return CsvTable(header=header, rows=rows, lines=lines, header_line=header_line)
+    return CsvTable(header=header, data=data, lines=lines, header_line=header_line, width=width)
 
 
 def parse_numbers(table: CsvTable, columns: list[int], path: Path, names: list[str]) -> Array:
@@ -87,10 +115,10 @@ def parse_numbers(table: CsvTable, columns: list[int], path: Path, names: list[s
         TrajectoryFormatError: naming line and column of the first cell that is not a number.
     """
     if not columns:
-        return np.zeros((len(table.rows), 0))
-    cells = np.array([[row[c] for c in columns] for row in table.rows], dtype=str)
+        return np.zeros((table.num_rows, 0))
     try:
-        return cells.astype(np.float64)
+        return np.loadtxt(table.data, delimiter=",", usecols=columns, ndmin=2, dtype=np.float64,
+                          comments=None)
     except ValueError:
         pass
     for r, row in enumerate(table.rows):
@@ -102,7 +130,7 @@ def parse_numbers(table: CsvTable, columns: list[int], path: Path, names: list[s
                     f"{path}:{table.lines[r]}: column {c + 1} ({name!r}) holds {row[c]!r}, "
                     "not a number"
                 ) from None
-    raise AssertionError("unreachable: a cell failed to parse but none is bad")  # pragma: no cover
+    raise TrajectoryFormatError(f"{path}: cannot read columns {names} as numbers")  # pragma: no cover
 
 
 def format_rows(data: Array, fmt: str) -> str:

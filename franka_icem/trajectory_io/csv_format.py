@@ -203,7 +203,7 @@ def timeline_from_table(table: CsvTable, path: Path) -> Timeline:
         derivs[kind] = parse_numbers(table, ordered, path, [header[c] for c in ordered])
     notes: list[str] = []
     if time_col is None:
-        t = np.arange(len(table.rows), dtype=np.float64) * 1e-3
+        t = np.arange(table.num_rows, dtype=np.float64) * 1e-3
         notes.append("no time column: rows taken as 1 ms apart")
     else:
         t = parse_numbers(table, [time_col], path, [header[time_col]])[:, 0]
@@ -231,7 +231,7 @@ def timeline_from_table(table: CsvTable, path: Path) -> Timeline:
 def _gripper_from_table(
     table: CsvTable, grip: dict[str, int], path: Path
 ) -> tuple[NDArray[np.int64], tuple[GripperAction, ...], tuple[tuple[int, int], ...], float]:
-    n = len(table.rows)
+    n = table.num_rows
     if "gripper_event" not in grip:
         width0 = 0.08
         if "gripper_width" in grip:
@@ -242,7 +242,7 @@ def _gripper_from_table(
         raise TrajectoryFormatError(
             f"{path}:{table.header_line}: gripper_event needs the columns {', '.join(missing)}"
         )
-    events = [row[grip["gripper_event"]].lower() for row in table.rows]
+    events = [e.lower() for e in table.column(grip["gripper_event"])]
     names = list(GRIPPER_COLUMNS[1:])
     nums = parse_numbers(table, [grip[c] for c in names], path, names)
     segment = np.empty(n, dtype=np.int64)

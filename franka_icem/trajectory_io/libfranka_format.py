@@ -83,7 +83,7 @@ def read_libfranka(path: str | Path, sidecar: str | Path | None = None) -> Timel
             f"{path}:{table.header_line}: the libfranka format has no header row (found "
             f"{','.join(table.header[:3])}...); use the 'csv' format"
         )
-    width = len(table.rows[0])
+    width = table.width
     names = [f"column{c + 1}" for c in range(width)]
     q = parse_numbers(table, list(range(width)), path, names)
     n = q.shape[0]

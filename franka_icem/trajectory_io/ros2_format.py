@@ -21,6 +21,7 @@ The reader also accepts a bare ``JointTrajectory`` message (top-level ``joint_na
 from __future__ import annotations
 
 import math
+import re
 from pathlib import Path
 from typing import Any
 
@@ -139,8 +140,64 @@ def _points(msg: dict[str, Any], path: Path) -> tuple[np.ndarray, ...]:
     return t, q, (dq if has_v else None), (ddq if has_a else None), np.asarray(names)  # type: ignore[return-value]
 
 
-def read_ros2(path: str | Path) -> Timeline:
+_POINT = re.compile(
+    r"  - positions: \[([^\]\n]*)\]\n    velocities: \[([^\]\n]*)\]\n"
+    r"    accelerations: \[([^\]\n]*)\]\n    effort: \[\]\n"
+    r"    time_from_start: \{sec: (-?\d+), nanosec: (\d+)\}\n"
+)
+_PREAMBLE = re.compile(
+    r"joint_trajectory:\n  header:\n    stamp: \{sec: 0, nanosec: 0\}\n    frame_id: ''\n"
+    r"  joint_names: \[([^\]\n]*)\]\n  points:\n"
+)
+
+
+def _fast_points(text: str) -> tuple[dict[str, Any], dict[str, Any]] | None:
+    """Parse a file in exactly the layout :func:`format_ros2` writes, without a YAML parser.
+
+    YAML parsing of 30k points takes seconds; this reads them as lines. Any deviation from the
+    layout returns None and the caller falls back to the YAML parser, so it only ever accepts
+    what the YAML reading would give.
+    """
+    if not text.startswith(f"format: {ROS2_FORMAT}\n"):
+        return None
+    cut = text.find("\njoint_trajectory:\n")
+    if cut < 0:
+        return None
+    pre = _PREAMBLE.match(text, cut + 1)
+    if pre is None:
+        return None
+    body = text[pre.end() :]
+    matches = _POINT.findall(body)
+    if not matches:
+        return None
+    # matches do not overlap, so their total length equals the body's only if they tile it
+    per_point = [len("  - positions: []\n    velocities: []\n    accelerations: []\n    effort: []\n"
+                     "    time_from_start: {sec: , nanosec: }\n") + sum(len(g) for g in m) for m in matches]
+    if sum(per_point) != len(body):
+        return None
+    try:
+        head = yaml.load(text[:cut], Loader=_Loader)
+        names = [n.strip() for n in pre.group(1).split(",")]
+        cols = [np.array(",".join(m[i] for m in matches).split(","), dtype=np.float64) for i in range(3)]
+    except (yaml.YAMLError, ValueError):
+        return None
+    n, j = len(matches), len(names)
+    if any(c.size != n * j for c in cols) or not isinstance(head, dict):
+        return None
+    sec = np.array([int(m[3]) for m in matches], dtype=np.float64)
+    nsec = np.array([int(m[4]) for m in matches], dtype=np.float64)
+    arrays = {"t": sec + 1e-9 * nsec, "q": cols[0].reshape(n, j), "dq": cols[1].reshape(n, j),
+              "ddq": cols[2].reshape(n, j), "names": names}
+    return head, arrays
+
+
+def read_ros2(path: str | Path, fast: bool = True) -> Timeline:
     """Read a ``ros2`` YAML file (ours, a bare JointTrajectory message or a goal).
+
+    Args:
+        path: the file.
+        fast: read files in our own layout line by line instead of with the YAML parser (same
+            result, about 100 times faster; anything else goes through the YAML parser).
 
     Raises:
         TrajectoryFormatError: naming the file and the line, point or field of the problem.
@@ -148,8 +205,14 @@ def read_ros2(path: str | Path) -> Timeline:
     path = Path(path)
     if not path.is_file():
         raise TrajectoryFormatError(f"trajectory file {str(path)!r} does not exist")
+    text = path.read_text(encoding="utf-8")
+    parsed = _fast_points(text) if fast else None
+    if parsed is not None:
+        head, arrays = parsed
+        return _timeline(path, head, arrays["t"], arrays["q"], arrays["dq"], arrays["ddq"],
+                         np.asarray(arrays["names"]))
     try:
-        data = yaml.load(path.read_text(encoding="utf-8"), Loader=_Loader)
+        data = yaml.load(text, Loader=_Loader)
     except yaml.YAMLError as exc:
         mark = getattr(exc, "problem_mark", None)
         where = f"{path}:{mark.line + 1}:{mark.column + 1}" if mark is not None else str(path)
@@ -169,6 +232,11 @@ def read_ros2(path: str | Path) -> Timeline:
     if not isinstance(msg, dict):
         raise TrajectoryFormatError(f"{path}: joint_trajectory must be a mapping")
     t, q, dq, ddq, names = _points(msg, path)
+    return _timeline(path, data, t, q, dq, ddq, names)
+
+
+def _timeline(path: Path, data: dict[str, Any], t: np.ndarray, q: np.ndarray, dq: np.ndarray | None,
+              ddq: np.ndarray | None, names: np.ndarray) -> Timeline:
     n = q.shape[0]
     segment = np.zeros(n, dtype=np.int64)
     actions: list[GripperAction] = []

@@ -60,10 +60,9 @@ class ValidationConfig:
             the heaviest object in the scene, or ``default_payload_mass`` without a scene.
         default_payload_mass: payload [kg] when neither ``payload_mass`` nor scene objects say.
         self_collision_clearance: smallest allowed distance [m] between link collision
-            geometries (pairs disabled in the SRDF are skipped).
+            geometries (pairs disabled in the SRDF are skipped). Every sample is covered (see
+            :mod:`franka_icem.validation.collision_checks`).
         obstacle_clearance: smallest allowed distance [m] between the arm and an obstacle.
-        collision_stride: check collisions directly on every k-th sample and certify the
-            samples between by a swept-distance bound (refining where the bound is too weak).
         plan_tolerance: largest distance [m] of the TCP path from the plan's TCP path.
         checks: the check families to run (subset of :data:`CHECK_FAMILIES`).
         robot: the URDF to validate against (default: our FR3 + Franka Hand,
@@ -88,7 +87,6 @@ class ValidationConfig:
     default_payload_mass: float = 0.5
     self_collision_clearance: float = 0.005
     obstacle_clearance: float = 0.005
-    collision_stride: int = 10
     plan_tolerance: float = 0.01
     checks: tuple[str, ...] = CHECK_FAMILIES
     max_violations_per_check: int = 20
@@ -109,8 +107,6 @@ class ValidationConfig:
                 raise ConfigError(f"{name} must be a number >= 0, got {value!r}")
         if self.payload_mass is not None and not (np.isfinite(self.payload_mass) and self.payload_mass >= 0):
             raise ConfigError(f"payload_mass must be >= 0 kg or None, got {self.payload_mass!r}")
-        if not (isinstance(self.collision_stride, int) and self.collision_stride >= 1):
-            raise ConfigError(f"collision_stride must be an integer >= 1, got {self.collision_stride!r}")
         if self.max_violations_per_check < 1:
             raise ConfigError(
                 f"max_violations_per_check must be >= 1, got {self.max_violations_per_check!r}"
@@ -166,7 +162,6 @@ class ValidationConfig:
             "default_payload_mass": self.default_payload_mass,
             "self_collision_clearance": self.self_collision_clearance,
             "obstacle_clearance": self.obstacle_clearance,
-            "collision_stride": self.collision_stride,
             "plan_tolerance": self.plan_tolerance,
             "checks": list(self.checks),
             "robot_urdf": None if self.robot is None else str(self.robot.urdf),
