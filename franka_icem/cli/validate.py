@@ -100,7 +100,8 @@ def validate(
         "--format", help="File format: csv, libfranka, ros2 or json (default: detect).")] = None,
     plan: Annotated[Path | None, typer.Option(help="Cartesian plan the TCP must follow.")] = None,
     twin: Annotated[Path | None, typer.Option(
-        help="Twin config whose table, shelf and objects are the obstacles (default: a table at z = 0)."
+        help="Twin config whose table, shelf and objects are the obstacles (default: the scene "
+             "recorded in --plan, else a table at z = 0)."
     )] = None,
     as_json: Annotated[bool, typer.Option(
         "--json", help="Print the report as JSON instead of tables.")] = False,
@@ -125,13 +126,18 @@ def validate(
 ) -> None:
     """Check a trajectory file against everything the FR3 would reject; exit 0 only if it passes."""
     from franka_icem.cartesian_plan import load_plan
-    from franka_icem.validation.scene import obstacles_from_twin
+    from franka_icem.validation.obstacles import Box
+    from franka_icem.validation.scene import obstacles_from_plan, obstacles_from_twin
     from franka_icem.validation.validator import validate_file
 
     cfg = config_from_options(margin, position_padding, torque_margin, cartesian_margin, start_q,
                               payload_mass, plan_tolerance, skip)
     plan_obj = load_plan(plan) if plan is not None else None
-    obstacles = obstacles_from_twin(twin, plan_obj) if twin is not None else None
+    obstacles: tuple[Box, ...] | None = None
+    if twin is not None:
+        obstacles = obstacles_from_twin(twin, plan_obj)
+    else:
+        obstacles = obstacles_from_plan(plan_obj) if plan_obj is not None else None
     report = validate_file(file, cfg, fmt=fmt, plan=plan_obj, obstacles=obstacles)
     if report_path is not None:
         from franka_icem.io_utils import atomic_write_text

@@ -112,10 +112,12 @@ def _scene(twin: str | Path | None, obstacles: Sequence[Box] | None,
            plan: CartesianPlan | None) -> Sequence[Box] | None:
     if twin is not None and obstacles is not None:
         raise ConfigError("give either a twin file or obstacles, not both")
-    if twin is not None:
-        from franka_icem.validation.scene import obstacles_from_twin
+    from franka_icem.validation.scene import obstacles_from_plan, obstacles_from_twin
 
+    if twin is not None:
         return obstacles_from_twin(twin, plan)
+    if obstacles is None and plan is not None:
+        return obstacles_from_plan(plan)
     return obstacles
 
 
@@ -138,7 +140,8 @@ def export_from_plan(
         force: export even when validation fails (marked as failed in the manifest).
         obstacles: scene boxes (default: a table at z = 0).
         twin: a twin config file to take the scene from instead (objects placed from the plan's
-            episode metadata).
+            episode metadata). Without ``obstacles`` and ``twin``, the scene recorded in the
+            plan's metadata is used when there is one, else a table top at z = 0.
 
     Raises:
         ValidationFailed: when validation fails and ``force`` is False.

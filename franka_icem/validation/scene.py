@@ -11,6 +11,7 @@ from __future__ import annotations
 import logging
 import math
 from pathlib import Path
+from types import SimpleNamespace
 from typing import Any
 
 import numpy as np
@@ -20,7 +21,7 @@ from franka_icem.cartesian_plan import CartesianPlan
 from franka_icem.errors import ConfigError
 from franka_icem.validation.obstacles import Box
 
-__all__ = ["obstacles_from_twin", "obstacles_from_twin_config", "quat_to_matrix"]
+__all__ = ["obstacles_from_plan", "obstacles_from_twin", "obstacles_from_twin_config", "quat_to_matrix"]
 
 logger = logging.getLogger(__name__)
 
@@ -97,3 +98,28 @@ def obstacles_from_twin(path: str | Path, plan: CartesianPlan | None = None) -> 
     except ImportError as exc:  # pragma: no cover - the twin stage ships with the package
         raise ConfigError(f"--twin needs franka_icem.twin.config ({exc})") from exc
     return obstacles_from_twin_config(load_twin(path), plan)
+
+
+def _namespace(value: Any) -> Any:
+    if isinstance(value, dict):
+        return SimpleNamespace(**{k: _namespace(v) for k, v in value.items()})
+    if isinstance(value, list):
+        return [_namespace(v) for v in value]
+    return value
+
+
+def obstacles_from_plan(plan: CartesianPlan) -> tuple[Box, ...] | None:
+    """The scene a plan was made in, from its metadata (``metadata["twin"]``, the planner's copy
+    of the twin config, and ``metadata["episode"]``), or None when the plan does not carry it.
+
+    Raises:
+        ConfigError: when the metadata holds a twin that cannot be read.
+    """
+    twin = plan.metadata.get("twin")
+    if not isinstance(twin, dict) or "table" not in twin:
+        return None
+    try:
+        cfg = _namespace({"shelf": None, "objects": [], **twin})
+        return obstacles_from_twin_config(cfg, plan)
+    except (AttributeError, KeyError, TypeError, ValueError, IndexError) as exc:
+        raise ConfigError(f"plan metadata 'twin' is not a twin config: {exc!r}") from exc
