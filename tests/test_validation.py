@@ -403,3 +403,77 @@ def test_home_pose_is_collision_free_and_tcp_where_franka_says() -> None:
     pos, rot = tcp_poses(vm, HOME_Q)
     assert_allclose(pos[0], [0.307, 0.0, 0.487], atol=2e-3)
     assert_allclose(rot[0][:, 2], [0, 0, -1], atol=1e-6)  # pointing down
+
+
+def test_position_dependent_limit_agrees_with_the_shared_formula() -> None:
+    from franka_icem.validation.kinematic_checks import position_dependent_velocity_bounds
+
+    rng = np.random.default_rng(7)
+    for lim in (CFG.joint_limits, CFG.limits):
+        q = rng.uniform(lim.q_min - 0.2, lim.q_max + 0.2, size=(5000, 7))
+        lo, hi = position_dependent_velocity_bounds(lim, q)
+        lo_ref, hi_ref = lim.velocity_bounds(q)
+        assert_allclose(lo, lo_ref, rtol=0, atol=1e-12)
+        assert_allclose(hi, hi_ref, rtol=0, atol=1e-12)
+    # at the limit the robot may only move away from it
+    lo, hi = position_dependent_velocity_bounds(CFG.limits, CFG.limits.q_max[None, :])
+    assert np.all(hi == 0.0) and np.all(lo < 0.0)
+
+
+def test_conservative_advancement_finds_exactly_the_brute_force_samples(base: Timeline) -> None:
+    """With a clearance large enough to make many pairs violate, the advancement's violating
+    (sample, link pair) set equals a brute-force check of every pair at every 7th sample."""
+    import pinocchio as pin
+
+    from franka_icem.validation.collision_checks import CollisionStats, _link, check_self_collision
+
+    clearance = 0.05
+    cfg = dataclasses.replace(CFG, self_collision_clearance=clearance)
+    ctx = CheckContext(base, cfg, default_obstacles())
+    stats = CollisionStats()
+    found = check_self_collision(ctx, stats)
+    hits = {(r, v.joint) for v in found for r in range(v.sample, v.sample + v.count)}
+    vm = ctx.model
+    gm = vm.geom_model
+    gd = pin.GeometryData(gm)
+    q_full = vm.full_q(base.q, ctx.widths)
+    brute = set()
+    rows = np.arange(0, base.num_rows, 7)
+    for r in rows.tolist():
+        pin.updateGeometryPlacements(vm.model, vm.data, gm, gd, q_full[r])
+        for a, b in vm.self_pairs.tolist():
+            p = gm.findCollisionPair(pin.CollisionPair(a, b))
+            if pin.computeDistance(gm, gd, p).min_distance <= clearance:
+                brute.add((r, f"{_link(gm, a)} / {_link(gm, b)}"))
+    assert brute, "the clearance should make some pairs violate"
+    assert {h for h in hits if h[0] % 7 == 0} == brute
+    assert stats.distance_calls < 0.5 * len(vm.self_pairs) * base.num_rows
+
+
+def test_angular_velocity_of_a_constant_rotation() -> None:
+    from franka_icem.validation.cartesian_checks import angular_velocity
+
+    rate = np.array([0.3, -1.2, 2.0])
+    t = np.arange(50) * DT
+    rot = np.array([_rotvec(rate * tk) for tk in t])
+    assert_allclose(angular_velocity(rot), np.repeat(rate[None], 49, axis=0), atol=1e-9)
+
+
+def _rotvec(v: np.ndarray) -> np.ndarray:
+    import pinocchio as pin
+
+    return np.asarray(pin.exp3(v))
+
+
+def test_distance_to_polyline_matches_dense_sampling() -> None:
+    from franka_icem.validation.plan_checks import distance_to_polyline
+
+    rng = np.random.default_rng(3)
+    poly = np.cumsum(rng.normal(0, 0.05, (40, 3)), axis=0)
+    pts = rng.normal(0, 0.3, (300, 3))
+    steps = np.linspace(0, 1, 400)[:, None]
+    dense = np.concatenate([a + steps * (b - a) for a, b in itertools.pairwise(poly)])
+    ref = np.min(np.linalg.norm(pts[:, None] - dense[None], axis=2), axis=1)
+    got = distance_to_polyline(pts, poly)
+    assert np.all(got <= ref + 1e-12)
+    assert_allclose(got, ref, atol=2e-4)  # dense sampling overestimates by at most half a step

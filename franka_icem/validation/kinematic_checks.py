@@ -27,6 +27,7 @@ __all__ = [
     "check_joint_limits",
     "check_rest_and_continuity",
     "check_structure",
+    "position_dependent_velocity_bounds",
     "segment_derivatives",
 ]
 
@@ -76,6 +77,22 @@ def segment_derivatives(q: Array, first_row: int = 0) -> SegmentDerivatives:
     a = np.diff(v, axis=0) / DT
     j = np.diff(a, axis=0) / DT
     return SegmentDerivatives(first_row=first_row, n=n, v=v, a=a, j=j)
+
+
+def position_dependent_velocity_bounds(lim: FR3Limits, q: Array) -> tuple[Array, Array]:
+    """Franka's position-dependent velocity limit at ``q`` (..., 7) [rad], per joint.
+
+    ``upper = min(dq_max, max(0, sqrt(2 ddq_dec (q_max - q)) - dq_offset))`` and
+    ``lower = max(-dq_max, min(0, dq_offset - sqrt(2 ddq_dec (q - q_min))))`` (the square roots of
+    negative distances taken as 0). Written here from Franka's documentation rather than taken
+    from :meth:`FR3Limits.velocity_bounds`, which the generator uses, so that an error in one is
+    not hidden by the other (a test checks that both agree).
+    """
+    room_up = np.clip(lim.q_max - q, 0.0, None)
+    room_down = np.clip(q - lim.q_min, 0.0, None)
+    upper = np.clip(np.sqrt(2.0 * lim.ddq_dec * room_up) - lim.dq_offset, 0.0, lim.dq_max)
+    lower = -np.clip(np.sqrt(2.0 * lim.ddq_dec * room_down) - lim.dq_offset, 0.0, lim.dq_max)
+    return lower, upper
 
 
 def _labels(tl: Timeline) -> tuple[str | None, ...]:
@@ -149,8 +166,8 @@ def check_joint_limits(tl: Timeline, cfg: ValidationConfig) -> list[Violation]:
             over = exceedances("velocity", v, -lim.dq_max, lim.dq_max, times[sl], rows[sl], labels,
                                segment=s, unit="rad/s")
             out.extend(over)
-            lo0, hi0 = lim.velocity_bounds(tl.q[first:last])
-            lo1, hi1 = lim.velocity_bounds(tl.q[first + 1 : last + 1])
+            lo0, hi0 = position_dependent_velocity_bounds(lim, tl.q[first:last])
+            lo1, hi1 = position_dependent_velocity_bounds(lim, tl.q[first + 1 : last + 1])
             lo, hi = np.maximum(lo0, lo1), np.minimum(hi0, hi1)
             inside = np.abs(v) <= lim.dq_max
             pd = exceedances(
