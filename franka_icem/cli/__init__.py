@@ -6,13 +6,19 @@ parses options into the library's config dataclasses and calls one library funct
 
 from __future__ import annotations
 
-from franka_icem.cli import export as _export  # noqa: F401
-from franka_icem.cli import ik as _ik  # noqa: F401  (registers commands)
-from franka_icem.cli import info as _info  # noqa: F401  (registers commands)
-from franka_icem.cli import model as _model  # noqa: F401  (registers commands)
-from franka_icem.cli import replay as _replay  # noqa: F401  (registers commands)
-from franka_icem.cli import tasks as _tasks  # noqa: F401  (registers commands)
-from franka_icem.cli import validate as _validate  # noqa: F401
-from franka_icem.cli._app import app, main
+import os
+
+# Offscreen rendering without a display (Mesa's EGL works without a GPU); must be set before the
+# first import of mujoco, which the command modules below trigger.
+os.environ.setdefault("MUJOCO_GL", "egl")
+
+from franka_icem.cli import export as _export  # noqa: E402, F401  (registers commands)
+from franka_icem.cli import ik as _ik  # noqa: E402, F401
+from franka_icem.cli import info as _info  # noqa: E402, F401
+from franka_icem.cli import model as _model  # noqa: E402, F401
+from franka_icem.cli import replay as _replay  # noqa: E402, F401
+from franka_icem.cli import tasks as _tasks  # noqa: E402, F401
+from franka_icem.cli import validate as _validate  # noqa: E402, F401
+from franka_icem.cli._app import app, main  # noqa: E402
 
 __all__ = ["app", "main"]
