@@ -175,3 +175,29 @@ def test_twin_hand_is_the_fr3_model_hand_with_twin_gains() -> None:
     slide = twin.actuator("twin_z")
     assert slide.gainprm[0] == 2000.0 and slide.biasprm[2] == -100.0
     assert slide.forcerange.tolist() == [-60.0, 60.0]
+
+
+def test_workspace_floor_keeps_the_fingers_clear_of_the_table() -> None:
+    """At the lowest TCP height the twin allows, every hand geom stays farther above the table
+    than the clearance the IK and the validator keep, so twin plans convert to the FR3."""
+    from franka_icem.ik.config import IKConfig
+    from franka_icem.validation.config import ValidationConfig
+
+    clearance = max(IKConfig().collision_margin, ValidationConfig().obstacle_clearance)
+    for task in ("push", "stack", "shelf1"):
+        cfg = default_twin(task)
+        env = TwinEnv(cfg)
+        env.reset(0)
+        m, d = env.model, env.data
+        d.qpos[env.slide_qpos_idx[2]] = cfg.gripper.bounds_low[2]
+        mujoco.mj_forward(m, d)
+        lowest = np.inf
+        for g in range(m.ngeom):
+            name = mujoco.mj_id2name(m, mujoco.mjtObj.mjOBJ_GEOM, g) or ""
+            if not (name.startswith("fr3_") and m.geom_contype[g]):
+                continue
+            corners = np.array([[x, y, z] for x in (-1, 1) for y in (-1, 1) for z in (-1, 1)])
+            pts = d.geom_xpos[g] + (corners * m.geom_size[g]) @ d.geom_xmat[g].reshape(3, 3).T
+            lowest = min(lowest, float(pts[:, 2].min()))
+        assert np.isfinite(lowest)
+        assert lowest - cfg.table.top_z >= clearance + 0.004, (task, lowest)
