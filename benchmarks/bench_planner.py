@@ -21,12 +21,12 @@ import time
 import mujoco
 import mujoco.batch
 import numpy as np
-from franka_icem.tasks import get_task
-from franka_icem.twin.config import default_twin
-from franka_icem.twin.env import TwinEnv
 
 from franka_icem.plan_task import TASK_DEFAULTS, make_twin_problem
 from franka_icem.planners import make_planner
+from franka_icem.tasks import get_task
+from franka_icem.twin.config import default_twin
+from franka_icem.twin.env import TwinEnv
 
 
 def bench_raw(env: TwinEnv, nsim: int, horizon: int, threads: int, repeats: int) -> float:

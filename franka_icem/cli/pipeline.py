@@ -1,0 +1,123 @@
+"""``franka-icem pipeline``: plan -> export -> validate -> replay, with one summary."""
+
+from __future__ import annotations
+
+from pathlib import Path
+
+import typer
+from rich.markup import escape
+from rich.progress import BarColumn, Progress, TextColumn, TimeElapsedColumn
+from rich.table import Table
+
+from franka_icem.cli._app import app, console, handle_errors
+from franka_icem.cli.plan import PLANNER_HELP, planner_overrides
+from franka_icem.errors import ConfigError
+from franka_icem.paths import trajectories_dir
+from franka_icem.planners import MPCProgress
+from franka_icem.planners.config_file import load_planner_config
+from franka_icem.tasks import TASK_NAMES
+
+FORMATS = ("csv", "libfranka", "ros2", "json")
+
+
+@app.command()
+@handle_errors
+def pipeline(
+    task: str = typer.Option(..., "--task", "-t", help=f"Task: {', '.join(TASK_NAMES)}."),
+    seed: int = typer.Option(0, "--seed", help="Episode and planner seed."),
+    planner: str | None = typer.Option(None, "--planner", "-p", help=PLANNER_HELP),
+    transfer_from: str | None = typer.Option(
+        None, "--transfer-from", help="Upstream transfer library for icem-tl (task name or .npz path)."
+    ),
+    reward: str | None = typer.Option(None, "--reward", help="Reward kind (default: the task's)."),
+    samples: int | None = typer.Option(None, "--samples", help="Population size N."),
+    elites: int | None = typer.Option(None, "--elites", help="Elite set size K."),
+    horizon: int | None = typer.Option(None, "--horizon", help="Planning horizon [control steps]."),
+    iterations: int | None = typer.Option(None, "--iterations", help="CEM iterations per step."),
+    threads: int | None = typer.Option(None, "--threads", help="Physics threads (0 = all cores)."),
+    planner_config: Path | None = typer.Option(
+        None, "--planner-config", help="TOML file with a [planner] table (CLI options win)."
+    ),
+    max_steps: int | None = typer.Option(None, "--max-steps", help="Episode limit [control steps]."),
+    twin: Path | None = typer.Option(None, "--twin", help="Twin description (TOML)."),
+    fmt: str = typer.Option("csv", "--format", help=f"Export format: {', '.join(FORMATS)}."),
+    out_dir: Path | None = typer.Option(
+        None, "--out-dir", "-o", help="Directory for every file written (default: trajectories/)."
+    ),
+    video: bool = typer.Option(True, "--video/--no-video", help="Render the FR3 replay as MP4."),
+    plots: bool = typer.Option(True, "--plots/--no-plots", help="Write replay plots (PNG)."),
+    quiet: bool = typer.Option(False, "--quiet", "-q", help="No progress bar."),
+) -> None:
+    """Plan a task in the twin, export a validated 1 kHz FR3 trajectory and replay it on the
+    7-DoF FR3 in the same scene; exit 0 only if the task succeeds on the FR3 replay."""
+    from franka_icem.pipeline import PipelineConfig, run_pipeline
+    from franka_icem.plan_task import TASK_DEFAULTS, TaskPlanConfig
+
+    if task not in TASK_NAMES:
+        raise ConfigError(f"unknown task {task!r}; valid: {', '.join(TASK_NAMES)}")
+    if fmt not in FORMATS:
+        raise ConfigError(f"unknown format {fmt!r}; valid: {', '.join(FORMATS)}")
+    base = TASK_DEFAULTS[task].config
+    if planner_config is not None:
+        base = load_planner_config(planner_config, base)
+    config = planner_overrides(base, samples, elites, horizon, iterations, None, None, None, None,
+                               threads)
+    request = TaskPlanConfig(task=task, planner=planner, reward=reward, transfer_from=transfer_from,
+                             config=config, seed=seed, twin=twin, max_steps=max_steps).resolved()
+    out = out_dir or trajectories_dir()
+    console.print(
+        f"[bold]pipeline[/] {task} (seed {seed}): plan with [cyan]{request.planner}[/] "
+        f"({request.reward} reward) -> export {fmt} -> validate -> replay on the FR3"
+    )
+    with Progress(
+        TextColumn("{task.description:8s}"),
+        TextColumn("step {task.completed:>4.0f}/{task.total:.0f}"),
+        BarColumn(),
+        TextColumn("best return {task.fields[ret]:>9.2f}"),
+        TimeElapsedColumn(),
+        console=console,
+        disable=quiet,
+    ) as bar:
+        job = bar.add_task("plan", total=request.max_steps or 0, ret=0.0)
+
+        def on_progress(p: MPCProgress) -> None:
+            bar.update(job, completed=p.step, total=p.max_steps, ret=p.best_return)
+
+        def on_stage(name: str) -> None:
+            if name != "plan":
+                bar.update(job, description=name)
+
+        result = run_pipeline(request, PipelineConfig(out_dir=out, fmt=fmt, video=video, plots=plots),
+                              progress=on_progress, stage=on_stage)
+
+    plan = result.plan.plan
+    table = Table(title=f"{task}, seed {seed}", show_header=False)
+    table.add_column("stage")
+    table.add_column("result")
+
+    def ok(flag: bool) -> str:
+        return "[green]yes[/]" if flag else "[red]no[/]"
+
+    table.add_row("success in the twin", f"{ok(plan.success)} ({plan.num_steps} steps, "
+                  f"{plan.metadata['wall_time_s']:.1f} s planning)")
+    if result.export_error is not None:
+        table.add_row("validation", f"[red]no[/]: {escape(result.export_error)}")
+    elif result.export is not None:
+        rep = result.export.report
+        table.add_row("validation", f"{ok(rep.passed)} ({len(rep.violations)} violations, "
+                      f"{len(rep.warnings)} warnings)")
+    if result.replay is not None:
+        replay = result.replay
+        errs = ", ".join(f"{1e3 * e:.1f} mm" for e in replay.object_errors)
+        table.add_row("success on the FR3 replay", f"{ok(replay.passed)} (object errors {errs})")
+        for reason in replay.reasons:
+            table.add_row("", f"[red]-[/] {escape(reason)}")
+    table.add_row("files", "\n".join(escape(str(p)) for p in result.files))
+    console.print(table)
+    if result.passed:
+        console.print(f"[bold green]{task} succeeded on the FR3 replay[/]")
+        return
+    stage = ("planning" if not result.twin_success else
+             "validation" if not result.validated else "the FR3 replay")
+    console.print(f"[bold red]{task} failed at {stage}[/]")
+    raise typer.Exit(code=1)
