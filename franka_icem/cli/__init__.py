@@ -16,6 +16,7 @@ from franka_icem.cli import export as _export  # noqa: F401  (registers commands
 from franka_icem.cli import ik as _ik  # noqa: F401
 from franka_icem.cli import info as _info  # noqa: F401
 from franka_icem.cli import model as _model  # noqa: F401
+from franka_icem.cli import pipeline as _pipeline  # noqa: F401
 from franka_icem.cli import plan as _plan  # noqa: F401
 from franka_icem.cli import replay as _replay  # noqa: F401
 from franka_icem.cli import tasks as _tasks  # noqa: F401
