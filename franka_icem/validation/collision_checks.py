@@ -227,7 +227,10 @@ def check_obstacle_collision(ctx: CheckContext, stats: CollisionStats | None = N
     """Robot geometry (except what is fixed to the base) closer than the clearance to a box.
 
     Objects follow the grasp phases: a held object is no obstacle, a released one is an obstacle
-    where it was put down.
+    where it was put down. The fingers (only they, not the hand or the arm) may touch the object
+    of the grasp window they are in: the object grasped at the end of the phase (the approach)
+    and the object released at its start (the retreat). Every other robot/object pair keeps the
+    clearance.
     """
     import pinocchio as pin
 
@@ -245,12 +248,18 @@ def check_obstacle_collision(ctx: CheckContext, stats: CollisionStats | None = N
     weight_of = {g: _geometry_reach(vm, g) for g in moving}
     q_full_all = vm.full_q(ctx.tl.q, ctx.widths)
     out: list[Violation] = []
-    for phase in ctx.phases:
+    phases = ctx.phases
+    fingers = {g for g in moving if "finger" in _link(gm, g)}
+    for k, phase in enumerate(phases):
+        window = {p.held for p in (phases[k - 1] if k > 0 else None,
+                                   phases[k + 1] if k + 1 < len(phases) else None)
+                  if p is not None and p.held is not None and p.held != phase.held}
         for box in boxes:
             if box.kind == "object" and box.name in phase.object_poses:
                 T = phase.object_poses[box.name]
                 gm.geometryObjects[ids[box.name]].placement = pin.SE3(T[:3, :3], T[:3, 3])
-        active = [(g, name) for (g, name) in pair_of if name != phase.held]
+        active = [(g, name) for (g, name) in pair_of
+                  if name != phase.held and not (g in fingers and name in window)]
         gd = pin.GeometryData(gm)
         pair_ids = [pair_of[key] for key in active]
         weights = np.array([weight_of[g] for g, _ in active]).reshape(-1, 7)
