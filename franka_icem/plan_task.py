@@ -98,6 +98,8 @@ class TaskPlanConfig:
         twin: twin description file (None: ``scenes/<task>.toml``).
         max_steps: episode limit [control steps] (None: the task's default length).
         record_transfer: record per-step elites to build a transfer library.
+        settle_steps: after the first success, keep planning until success has held for this
+            many further consecutive steps (objects pulled further in and at rest).
     """
 
     task: str
@@ -109,6 +111,7 @@ class TaskPlanConfig:
     twin: Path | None = None
     max_steps: int | None = None
     record_transfer: bool = False
+    settle_steps: int = 5
 
     def resolved(self) -> TaskPlanConfig:
         """A copy with every None replaced by the task's default (validated)."""
@@ -126,6 +129,8 @@ class TaskPlanConfig:
                 f"planner 'icem-tl' needs --transfer-from for task {self.task!r} "
                 "(an upstream task name or a library path)"
             )
+        if self.settle_steps < 0:
+            raise ConfigError(f"settle_steps must be >= 0, got {self.settle_steps}")
         if self.max_steps is not None and self.max_steps < 1:
             raise ConfigError(f"max_steps must be >= 1, got {self.max_steps}")
         return TaskPlanConfig(
@@ -138,6 +143,7 @@ class TaskPlanConfig:
             twin=self.twin,
             max_steps=self.max_steps,
             record_transfer=self.record_transfer,
+            settle_steps=self.settle_steps,
         )
 
 
@@ -267,7 +273,8 @@ def plan_task(
     recorder = TransferRecorder() if req.record_transfer else None
     log.info("planning %s with %s (%s reward), seed %d", req.task, req.planner, req.reward, req.seed)
     t0 = time.perf_counter()
-    result = run_mpc(system, planner, max_steps, progress=progress, recorder=recorder)
+    result = run_mpc(system, planner, max_steps, progress=progress, recorder=recorder,
+                     settle_steps=req.settle_steps)
     wall = time.perf_counter() - t0
 
     final = env.state()

@@ -83,6 +83,7 @@ def run_mpc(
     recorder: TransferRecorder | None = None,
     stop_on_success: bool = True,
     on_step: Callable[[int, StepInfo], None] | None = None,
+    settle_steps: int = 0,
 ) -> MPCResult:
     """Plan and execute until the system reports success or ``max_steps`` steps.
 
@@ -92,8 +93,12 @@ def run_mpc(
         max_steps: episode limit [control steps].
         progress: called after every step.
         recorder: if given, records each step's elites and distribution (transfer libraries).
-        stop_on_success: stop as soon as the success test holds.
+        stop_on_success: stop once the success test holds (see ``settle_steps``).
         on_step: called with (step, StepInfo) after every step.
+        settle_steps: with ``stop_on_success``, keep planning until the success test has held
+            for this many further consecutive steps (0: stop at the first success). A plan that ends
+            just inside a threshold is fragile on the real robot; a few more steps of MPC pull
+            the objects further in and let them come to rest.
 
     Returns:
         The executed actions and statistics.
@@ -104,8 +109,9 @@ def run_mpc(
     planning_time = 0.0
     start = time.perf_counter()
     success = system.is_success()
+    held = 1 if success else 0
     for t in range(max_steps):
-        if success and stop_on_success:
+        if success and stop_on_success and held > settle_steps:
             break
         t0 = time.perf_counter()
         action = planner.plan(system.get_state())
@@ -120,6 +126,7 @@ def run_mpc(
         if recorder is not None:
             recorder.record(info.elites, info.elite_returns, info.mean, info.std)
         success = system.is_success()
+        held = held + 1 if success else 0
         if on_step is not None:
             on_step(t, info)
         if progress is not None:
