@@ -33,8 +33,10 @@ class TransferConfig:
         init_distribution: initialise mean and std at t = 0 from the upstream elite
             distribution (the paper's first transfer).
         alignment: which upstream step's elites serve downstream step t:
-            ``"clamp"``: upstream step min(t, T_up - 1) (after the upstream episode ended, its
-            last elites keep guiding); ``"stop"``: upstream step t while t < T_up, none after;
+            ``"stop"`` (default): upstream step t while t < T_up, none after (the upstream task
+            solves the first sub-task; after it the downstream search runs on its own);
+            ``"clamp"``: upstream step min(t, T_up - 1) (its last elites keep guiding; measured
+            on stack seed 0: 399 steps to success against 86 with ``stop``);
             ``"phase"``: upstream step round(t * T_up / T_down), i.e. the same fraction of
             the episode (needs the downstream episode length).
         std_floor: lower bound on the std initialised from the upstream distribution, so the
@@ -44,7 +46,7 @@ class TransferConfig:
     num_transferred: int = 10
     elite_split: tuple[int, int, int] | None = (6, 10, 4)
     init_distribution: bool = True
-    alignment: TransferAlignment = "clamp"
+    alignment: TransferAlignment = "stop"
     std_floor: float = 0.05
 
     def __post_init__(self) -> None:

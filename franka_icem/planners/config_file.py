@@ -12,7 +12,7 @@ The file may hold a ``[planner]`` table with :class:`PlannerConfig` fields and a
     [planner.transfer]
     num_transferred = 10
     elite_split = [6, 10, 4]
-    alignment = "clamp"
+    alignment = "stop"
 
 Unknown keys and wrong types are errors naming the key, the value and what is valid.
 """

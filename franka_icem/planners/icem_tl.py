@@ -9,9 +9,9 @@ iCEM):
    with the downstream reward and compete for the elite set, with quotas
    (shifted, transferred, sampled) = (6, 10, 4) by default.
 
-Alignment in time (not stated in the paper) is an option: ``clamp`` (default) uses upstream step
-min(t, T_up - 1); ``stop`` stops transferring when the upstream episode ends; ``phase`` matches
-the same fraction of the episode.
+Alignment in time (not stated in the paper) is an option: ``stop`` (default) transfers upstream
+step t while the upstream episode lasts and nothing after; ``clamp`` keeps transferring the last
+upstream step's elites; ``phase`` matches the same fraction of the episode.
 """
 
 from __future__ import annotations
