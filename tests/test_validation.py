@@ -477,3 +477,26 @@ def test_distance_to_polyline_matches_dense_sampling() -> None:
     got = distance_to_polyline(pts, poly)
     assert np.all(got <= ref + 1e-12)
     assert_allclose(got, ref, atol=2e-4)  # dense sampling overestimates by at most half a step
+
+
+def test_fingers_may_touch_objects_but_not_the_hand() -> None:
+    """An object between the open fingers is the task (grasping, pushing): allowed by default,
+    flagged with ``finger_object_contact=False``; the same object higher up, at the hand body,
+    is always flagged."""
+    vm = load_validation_model()
+    q = SAFE_Q[1]
+    seg = ruckig_segment(q, q + np.array([0.0, 0.0, 0.0, 0.0, 0.0, 0.0, 0.3]))  # wrist roll only
+    traj = JointTrajectory(segments=(seg,), gripper_actions=())
+    tl = timeline_from_trajectory(traj)
+    pos, rot = tcp_poses(vm, tl.q[:1])
+    tcp, down = pos[0], rot[0][:, 2]
+    # a flat plate the fingers (open 8 cm, pads 9.5 mm below the TCP) straddle and cut
+    plate = Box(name="plate", kind="object", position=tcp, half_extents=np.array([0.045, 0.045, 0.004]))
+    scene = (*default_obstacles(), plate)
+    assert "obstacle_collision" not in validate_timeline(tl, CFG, obstacles=scene).kinds()
+    strict = dataclasses.replace(CFG, finger_object_contact=False)
+    hits = validate_timeline(tl, strict, obstacles=scene).of_kind("obstacle_collision")
+    assert hits and all("finger" in (v.joint or "") and "plate" in (v.joint or "") for v in hits)
+    at_hand = dataclasses.replace(plate, position=tcp - 0.06 * down)  # 6 cm up, at the hand body
+    hits = validate_timeline(tl, CFG, obstacles=(*default_obstacles(), at_hand)).of_kind("obstacle_collision")
+    assert any("hand" in (v.joint or "") for v in hits)

@@ -227,10 +227,10 @@ def check_obstacle_collision(ctx: CheckContext, stats: CollisionStats | None = N
     """Robot geometry (except what is fixed to the base) closer than the clearance to a box.
 
     Objects follow the grasp phases: a held object is no obstacle, a released one is an obstacle
-    where it was put down. The fingers (only they, not the hand or the arm) may touch the object
-    of the grasp window they are in: the object grasped at the end of the phase (the approach)
-    and the object released at its start (the retreat). Every other robot/object pair keeps the
-    clearance.
+    where it was put down. The fingers (only they, not the hand or the arm) may touch objects:
+    any object with ``finger_object_contact`` (the default), else only the object of the grasp
+    window they are in: the object grasped at the end of the phase (the approach) and the object
+    released at its start (the retreat). Every other robot/obstacle pair keeps the clearance.
     """
     import pinocchio as pin
 
@@ -250,10 +250,13 @@ def check_obstacle_collision(ctx: CheckContext, stats: CollisionStats | None = N
     out: list[Violation] = []
     phases = ctx.phases
     fingers = {g for g in moving if "finger" in _link(gm, g)}
+    objects = {b.name for b in boxes if b.kind == "object"}
     for k, phase in enumerate(phases):
         window = {p.held for p in (phases[k - 1] if k > 0 else None,
                                    phases[k + 1] if k + 1 < len(phases) else None)
                   if p is not None and p.held is not None and p.held != phase.held}
+        if ctx.cfg.finger_object_contact:
+            window = objects
         for box in boxes:
             if box.kind == "object" and box.name in phase.object_poses:
                 T = phase.object_poses[box.name]

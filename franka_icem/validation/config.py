@@ -63,6 +63,13 @@ class ValidationConfig:
             geometries (pairs disabled in the SRDF are skipped). Every sample is covered (see
             :mod:`franka_icem.validation.collision_checks`).
         obstacle_clearance: smallest allowed distance [m] between the arm and an obstacle.
+        finger_object_contact: let the fingers touch the scene's objects (grasping and pushing
+            them is the task). The plan does not carry the objects' poses over time, so a pushed
+            object's pose here is a guess; finger/object contact is checked physically by
+            ``franka-icem replay`` instead (contacts outside a grasp window fail there). The
+            hand, the arm and the fingers still keep the clearance to the table and the shelf,
+            and the hand and the arm to the objects. False checks the fingers against objects
+            outside their grasp window (approach and retreat) too.
         plan_tolerance: largest distance [m] of the TCP path from the plan's TCP path.
         checks: the check families to run (subset of :data:`CHECK_FAMILIES`).
         robot: the URDF to validate against (default: our FR3 + Franka Hand,
@@ -87,6 +94,7 @@ class ValidationConfig:
     default_payload_mass: float = 0.5
     self_collision_clearance: float = 0.005
     obstacle_clearance: float = 0.005
+    finger_object_contact: bool = True
     plan_tolerance: float = 0.01
     checks: tuple[str, ...] = CHECK_FAMILIES
     max_violations_per_check: int = 20
@@ -162,6 +170,7 @@ class ValidationConfig:
             "default_payload_mass": self.default_payload_mass,
             "self_collision_clearance": self.self_collision_clearance,
             "obstacle_clearance": self.obstacle_clearance,
+            "finger_object_contact": self.finger_object_contact,
             "plan_tolerance": self.plan_tolerance,
             "checks": list(self.checks),
             "robot_urdf": None if self.robot is None else str(self.robot.urdf),
