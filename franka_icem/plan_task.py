@@ -170,6 +170,7 @@ def twin_workspace(cfg: TwinConfig) -> dict[str, Any]:
     return {
         "action_scale": cfg.physics.action_scale,
         "control_dt": cfg.physics.control_dt,
+        "gripper_mode": cfg.physics.gripper_mode,
         "gripper_gain": cfg.physics.gripper_gain,
         "bounds_low": list(cfg.gripper.bounds_low),
         "bounds_high": list(cfg.gripper.bounds_high),

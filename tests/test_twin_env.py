@@ -2,6 +2,8 @@
 
 from __future__ import annotations
 
+import dataclasses
+
 import mujoco
 import numpy as np
 import pytest
@@ -31,13 +33,19 @@ def test_action_to_ctrl_fetch_convention(env: TwinEnv) -> None:
     tcp = env.tcp
     ctrl = env.action_to_ctrl(q, np.array([1.0, -0.5, 0.2, 0.05]))
     assert_allclose(ctrl[env.slide_ctrl_idx], tcp + 0.05 * np.array([1.0, -0.5, 0.2]), atol=1e-15)
-    assert env.gripper_gain == 4.0
-    assert_allclose(ctrl[env.gripper_ctrl_idx], 0.016, atol=1e-15)  # 0.08 * 4 * 0.05
-    # fully open from a[3] = 1 / gain = 0.25 (near-binary, like Fetch)
-    assert env.action_to_ctrl(q, np.array([0, 0, 0, 0.25]))[env.gripper_ctrl_idx] == 0.08
+    assert env.gripper_binary  # default: any a[3] > 0 opens fully, as the FR3 export does
+    assert ctrl[env.gripper_ctrl_idx] == 0.08
+    assert env.action_to_ctrl(q, np.array([0, 0, 0, 1e-6]))[env.gripper_ctrl_idx] == 0.08
     for a3 in (0.0, -0.3, -1.0):  # any a[3] <= 0 closes fully
         assert env.action_to_ctrl(q, np.array([0, 0, 0, a3]))[env.gripper_ctrl_idx] == 0.0
     assert env.action_to_ctrl(q, np.array([0, 0, 0, 5.0]))[env.gripper_ctrl_idx] == 0.08
+    # proportional mode: 0.08 * clip(gain * a[3], 0, 1)
+    cfg = default_twin("push")
+    prop = TwinEnv(dataclasses.replace(cfg, physics=dataclasses.replace(
+        cfg.physics, gripper_mode="proportional", gripper_gain=4.0)))
+    prop.reset(0)
+    assert_allclose(prop.action_to_ctrl(prop.data.qpos, np.array([0, 0, 0, 0.05]))[prop.gripper_ctrl_idx],
+                    0.016, atol=1e-15)
     # targets are clipped to the workspace, actions to [-1, 1]
     q_edge = q.copy()
     q_edge[env.slide_qpos_idx] = env.bounds_high - 0.01

@@ -76,15 +76,13 @@ class PhysicsConfig:
             the TCP moves about 0.029 m per step at full action (0.72 m/s), not the full
             ``action_scale``: the servo lags its target.
         gripper_kp, gripper_kv, gripper_force: gains and force limit [N] of the finger-width servo.
-        gripper_gain: the width target is ``0.08 m * clip(gripper_gain * a[3], 0, 1)``. Fetch's
-            gripper opens fully for almost any positive action; a gain of 4 (fully open from
-            ``a[3] = 0.25``) keeps that near-binary open/close while staying continuous. With gain
-            1 a wide opening needs ``a[3]`` near 1, which smooth action noise rarely samples: in
-            our measurements iCEM then pushed the second stack block instead of grasping it.
-        finger_damping: viscous damping [N s/m] of each finger joint in the twin. The FR3 model's
-            hand uses 1400 (with 70 N: the real hand's 0.1 m/s); the twin default 2 lets the fingers
-            close in about two control steps, since on the real robot every gripper action is a
-            blocking call between arm segments and its duration is not part of the plan.
+        gripper_mode: how ``a[3]`` sets the finger-width target. ``"binary"`` (default): open
+            fully (0.08 m) for ``a[3] > 0``, close for ``a[3] <= 0``, which is exactly what the
+            FR3 export does (a Franka Hand ``move`` to the full width or a ``grasp``; the IK cuts
+            the path at every sign change), so the twin never relies on a half-open hand the real
+            one will not reproduce. ``"proportional"``: ``0.08 m * clip(gripper_gain * a[3], 0,
+            1)``, a continuous opening (for planning studies; such plans do not transfer as well).
+        gripper_gain: gain of the ``proportional`` mode.
     """
 
     timestep: float = 0.002
@@ -97,6 +95,7 @@ class PhysicsConfig:
     gripper_kv: float = 20.0
     gripper_force: float = 30.0
     finger_damping: float = 2.0
+    gripper_mode: str = "binary"
     gripper_gain: float = 4.0
 
     @property
@@ -529,6 +528,7 @@ def _read_physics(t: _Table | None) -> PhysicsConfig:
         gripper_kv=t.number("gripper_kv", 20.0, lo=0.0, hi=1e4, unit="N s/m"),
         gripper_force=t.number("gripper_force", 30.0, lo=0.0, hi=70.0, lo_open=True, unit="N"),
         finger_damping=t.number("finger_damping", 2.0, lo=0.0, hi=1e4, unit="N s/m"),
+        gripper_mode=t.string("gripper_mode", ("binary", "proportional"), "binary"),
         gripper_gain=t.number("gripper_gain", 4.0, lo=0.0, hi=100.0, lo_open=True),
     )
     t.finish()

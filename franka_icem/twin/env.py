@@ -4,10 +4,9 @@ Action (Fetch convention), 4-D in [-1, 1]:
 
 - ``a[:3]``: TCP motion; the slide targets are the *current* TCP position (read from the slide
   ``qpos``) plus ``action_scale * a[:3]`` (0.05 m at full scale), clipped to the workspace.
-- ``a[3]``: gripper; the width target is ``0.08 * clip(gripper_gain * a[3], 0, 1)`` [m]
-  (``[physics] gripper_gain``, default 4: fully open from ``a[3] = 0.25``): any ``a[3] <= 0``
-  closes fully (force-limited squeeze, 30 N), ``a[3] = 1`` opens fully, values in between open
-  partly (continuous, so smooth action noise gives smooth finger motion).
+- ``a[3]``: gripper (``[physics] gripper_mode``). ``binary`` (default): ``a[3] > 0`` opens fully
+  (0.08 m), ``a[3] <= 0`` closes (force-limited squeeze, 30 N), as the Franka Hand calls of the
+  FR3 export do. ``proportional``: width target ``0.08 * clip(gripper_gain * a[3], 0, 1)`` [m].
 
 One control step is ``substeps`` physics steps (default 20 x 2 ms = 25 Hz).
 
@@ -89,6 +88,7 @@ class TwinEnv:
         self.bounds_high = np.array(cfg.gripper.bounds_high)
         self.max_width = HAND_MAX_WIDTH
         self.gripper_gain = cfg.physics.gripper_gain
+        self.gripper_binary = cfg.physics.gripper_mode == "binary"
         m = self.model
         self.slide_qpos_idx = np.array([m.joint(j).qposadr[0] for j in SLIDE_JOINTS])
         self.slide_dof_idx = np.array([m.joint(j).dofadr[0] for j in SLIDE_JOINTS])
@@ -228,8 +228,8 @@ class TwinEnv:
 
         Returns:
             (..., nu) controls: slide targets [m] = current TCP + ``action_scale * a[:3]`` clipped
-            to the workspace; gripper width target [m] =
-            ``max_width * clip(gripper_gain * a[3], 0, 1)``.
+            to the workspace; gripper width target [m]: ``max_width`` if ``a[3] > 0`` else 0
+            (binary mode), or ``max_width * clip(gripper_gain * a[3], 0, 1)`` (proportional).
         """
         qpos = np.asarray(qpos, dtype=np.float64)
         a = np.clip(np.asarray(action, dtype=np.float64), -1.0, 1.0)
@@ -238,7 +238,11 @@ class TwinEnv:
         tcp = qpos[..., self.slide_qpos_idx]
         ctrl[..., self.slide_ctrl_idx] = np.clip(tcp + self.action_scale * a[..., :3],
                                                  self.bounds_low, self.bounds_high)
-        ctrl[..., self.gripper_ctrl_idx] = self.max_width * np.clip(self.gripper_gain * a[..., 3], 0.0, 1.0)
+        if self.gripper_binary:
+            ctrl[..., self.gripper_ctrl_idx] = np.where(a[..., 3] > 0.0, self.max_width, 0.0)
+        else:
+            ctrl[..., self.gripper_ctrl_idx] = self.max_width * np.clip(self.gripper_gain * a[..., 3],
+                                                                        0.0, 1.0)
         return ctrl
 
     def decode(self, qpos: Array, qvel: Array) -> StateBatch:
