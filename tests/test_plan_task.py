@@ -145,3 +145,32 @@ def test_plan_command_bad_input(args: list[str], match: str) -> None:
     result = runner.invoke(app, ["plan", *args, "--quiet"])
     assert result.exit_code == 2
     assert match in result.output
+
+
+@pytest.mark.slow
+def test_default_stack_plan_succeeds_and_exports_a_validated_trajectory(tmp_path: Path) -> None:
+    """The README's main job on a fixed seed: iCEM+TL solves stack in the twin, and the plan
+    becomes a 1 kHz FR3 trajectory that passes validation."""
+    from franka_icem.export.pipeline import export_from_plan
+
+    res = plan_task(TaskPlanConfig(task="stack", seed=0))
+    assert res.plan.success, res.plan.metadata["final_object_error"]
+    assert res.plan.metadata["planner"] == "icem-tl"
+    path = tmp_path / "stack.plan.json"
+    from franka_icem.cartesian_plan import save_plan
+
+    save_plan(res.plan, path)
+    exported = export_from_plan(path, "csv", tmp_path / "stack.csv")
+    assert exported.passed
+    assert exported.files[0].is_file() and exported.manifest.is_file()
+
+
+@pytest.mark.slow
+def test_pick_and_place_pipeline_succeeds_on_the_fr3_replay(tmp_path: Path) -> None:
+    from franka_icem.pipeline import PipelineConfig, run_pipeline
+
+    result = run_pipeline(TaskPlanConfig(task="pick_and_place", seed=1),
+                          PipelineConfig(out_dir=tmp_path, video=False, plots=False))
+    assert result.twin_success and result.validated
+    assert result.replay is not None
+    assert result.fr3_success, result.replay.reasons

@@ -36,7 +36,10 @@ class GripperConfig:
         epsilon_inner: [m] how much narrower than the expected width a grasp may end.
         epsilon_outer: [m] how much wider than the expected width a grasp may end.
         settle_time: [s] added to the finger travel time in each action's expected duration.
-        min_hold_steps: control steps a new command must hold to count as an event.
+        min_hold_steps: control steps a new command must hold to count as an event (default 3,
+            0.12 s at 25 Hz: the twin's fingers need 2-3 steps to close, so a shorter flicker of
+            the planner's gripper command moves nothing in the twin, while on the FR3 it would
+            become a whole blocking grasp).
     """
 
     open_width: float = HAND_MAX_WIDTH
@@ -45,7 +48,7 @@ class GripperConfig:
     epsilon_inner: float = 0.005
     epsilon_outer: float = 0.01
     settle_time: float = 0.3
-    min_hold_steps: int = 1
+    min_hold_steps: int = 3
 
     def __post_init__(self) -> None:
         if not (np.isfinite(self.open_width) and 0.0 < self.open_width <= HAND_MAX_WIDTH):

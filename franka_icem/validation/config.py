@@ -71,6 +71,8 @@ class ValidationConfig:
             and the hand and the arm to the objects. False checks the fingers against objects
             outside their grasp window (approach and retreat) too.
         plan_tolerance: largest distance [m] of the TCP path from the plan's TCP path.
+        plan_gripper_min_hold: control steps a change of the plan's gripper command must hold to
+            count as a hand call (shorter flickers move nothing in the twin).
         checks: the check families to run (subset of :data:`CHECK_FAMILIES`).
         robot: the URDF to validate against (default: our FR3 + Franka Hand,
             :func:`franka_icem.validation.robot_model.default_model_spec`).
@@ -96,6 +98,7 @@ class ValidationConfig:
     obstacle_clearance: float = 0.005
     finger_object_contact: bool = True
     plan_tolerance: float = 0.01
+    plan_gripper_min_hold: int = 3
     checks: tuple[str, ...] = CHECK_FAMILIES
     max_violations_per_check: int = 20
     robot: RobotModelSpec | None = None
@@ -105,6 +108,10 @@ class ValidationConfig:
             value = getattr(self, name)
             if value is not None and not (np.isfinite(value) and 0.0 < value <= 1.0):
                 raise ConfigError(f"{name} must lie in (0, 1], got {value!r}")
+        if isinstance(self.plan_gripper_min_hold, bool) or not (
+                isinstance(self.plan_gripper_min_hold, int) and self.plan_gripper_min_hold >= 1):
+            raise ConfigError(f"plan_gripper_min_hold must be an integer >= 1, got "
+                              f"{self.plan_gripper_min_hold!r}")
         for name in ("position_padding", "start_tolerance", "time_tolerance",
                      "rest_velocity_tolerance", "rest_acceleration_tolerance",
                      "continuity_tolerance", "velocity_consistency_tolerance",
@@ -172,6 +179,7 @@ class ValidationConfig:
             "obstacle_clearance": self.obstacle_clearance,
             "finger_object_contact": self.finger_object_contact,
             "plan_tolerance": self.plan_tolerance,
+            "plan_gripper_min_hold": self.plan_gripper_min_hold,
             "checks": list(self.checks),
             "robot_urdf": None if self.robot is None else str(self.robot.urdf),
             "limits_used": self.joint_limits.to_dict(),

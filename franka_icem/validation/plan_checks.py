@@ -54,20 +54,23 @@ def _nearest(points: Array, samples: Array) -> tuple[Array, NDArray[np.int64]]:
     return dist, idx
 
 
-def plan_gripper_events(plan: CartesianPlan) -> tuple[bool, list[tuple[int, bool]]]:
+def plan_gripper_events(plan: CartesianPlan, min_hold: int = 3) -> tuple[bool, list[tuple[int, bool]]]:
     """The plan's gripper state changes.
 
     The hand starts closed when the twin's finger opening is below half the stroke. A command
-    (> 0 open, <= 0 close) that differs from the current state changes it at that step.
+    (> 0 open, <= 0 close) that differs from the current state and then holds for ``min_hold``
+    steps (or until the plan ends) changes it at that step; shorter flickers move nothing in the
+    twin and are not hand calls.
 
     Returns:
         (initially closed, [(step, closed after the change), ...]).
     """
     closed = bool(plan.gripper_width[0] < 0.5 * HAND_MAX_WIDTH)
     initial = closed
+    commands = (plan.gripper <= 0.0).tolist()
     events = []
-    for k, command in enumerate((plan.gripper <= 0.0).tolist()):
-        if command != closed:
+    for k, command in enumerate(commands):
+        if command != closed and all(c == command for c in commands[k : k + min_hold]):
             closed = command
             events.append((k, closed))
     return initial, events
@@ -105,7 +108,7 @@ def check_plan(ctx: CheckContext, plan: CartesianPlan) -> list[Violation]:
         out.append(Violation(kind="plan_point_missed", joint=None, time=float(times[idx[k]]),
                              value=float(dist[k]), bound=tol, sample=int(idx[k]),
                              detail=f"plan step {k} at {np.round(plan.tcp[k], 4).tolist()} m"))
-    initial, events = plan_gripper_events(plan)
+    initial, events = plan_gripper_events(plan, ctx.cfg.plan_gripper_min_hold)
     acts = list(zip(tl.action_rows, tl.gripper_actions, strict=True))
     if len(acts) == len(events) + 1 and acts:
         # the IK puts the hand in the plan's initial state after the move to the first pose
