@@ -149,8 +149,10 @@ def test_gripper_events_debounce_and_empty_close() -> None:
     flicker = _plan([1, -1, 1, 1, -1, -1, -1, 1])
     _, events = gripper_events(flicker, GripperConfig(min_hold_steps=2))
     assert [(e.waypoint, e.close) for e in events] == [(4, True), (7, False)]
-    _, events = gripper_events(flicker, GripperConfig())
+    _, events = gripper_events(flicker, GripperConfig(min_hold_steps=1))
     assert [e.waypoint for e in events] == [1, 2, 4, 7]
+    _, events = gripper_events(flicker, GripperConfig())  # default: 3 steps (0.12 s) to count
+    assert [(e.waypoint, e.close) for e in events] == [(4, True), (7, False)]
     empty = _plan([1, -1, -1])
     empty = CartesianPlan(tcp=empty.tcp, gripper=empty.gripper, gripper_width=np.array([0.08, 0.0, 0.0, 0.0]),
                           actions=empty.actions, dt=0.04, task="t", success=True)
