@@ -58,7 +58,8 @@ def test_tcp_is_the_slide_position_and_points_down() -> None:
 
 def test_finger_width_is_the_gap_between_the_pads() -> None:
     cfg = default_twin("push")
-    env = TwinEnv(dataclasses.replace(cfg, physics=dataclasses.replace(cfg.physics, gripper_mode="proportional")))
+    physics = dataclasses.replace(cfg.physics, gripper_mode="proportional")
+    env = TwinEnv(dataclasses.replace(cfg, physics=physics))
     env.reset(0)
     for width_action, expected in ((1.0, 0.08), (0.5 / env.gripper_gain, 0.04)):
         for _ in range(10):
