@@ -62,12 +62,13 @@ def transfer_score(
     reward: str | None = None,
     config: PlannerConfig | None = None,
     twin: TwinConfig | None = None,
-    upstream_steps: int = 1,
+    upstream_steps: int = 0,
 ) -> TransferScore:
     """Compute dR(U -> D) for one upstream library and one downstream task.
 
     Args:
-        library: the upstream library (its elites of the first ``upstream_steps`` steps are used).
+        library: the upstream library: its elite sets of the first ``upstream_steps`` steps
+            (0, the default: of every step of the upstream episode) form E_U.
         downstream: downstream task name.
         seeds: downstream episode seeds.
         reward: downstream reward kind (default: the task's default).
@@ -80,7 +81,8 @@ def transfer_score(
     config = config or defaults.config
     task = get_task(downstream)
     env = TwinEnv(twin or default_twin(downstream), task)
-    elites = library.elites[:upstream_steps].reshape(-1, *library.elites.shape[2:])
+    steps = library.num_steps if upstream_steps <= 0 else upstream_steps
+    elites = library.elites[:steps].reshape(-1, *library.elites.shape[2:])
     elites = fit_horizon(elites, config.horizon)
     per_seed, up_ret, base_ret = [], [], []
     for seed in seeds:

@@ -174,3 +174,17 @@ def test_pick_and_place_pipeline_succeeds_on_the_fr3_replay(tmp_path: Path) -> N
     assert result.twin_success and result.validated
     assert result.replay is not None
     assert result.fr3_success, result.replay.reasons
+
+
+def test_transfer_score_ranks_pick_and_place_above_slide_for_stack() -> None:
+    """The paper's criterion on the shipped libraries: Pick&Place is a better upstream task for
+    Stack than Slide (dR(P&P -> Stack) > dR(Slide -> Stack), and Slide's is negative)."""
+    from franka_icem.planners import load_transfer_library, resolve_transfer_library
+    from franka_icem.transfer_score import transfer_score
+
+    scores = {name: transfer_score(load_transfer_library(resolve_transfer_library(name)), "stack",
+                                   range(6))
+              for name in ("pick_and_place", "slide")}
+    assert scores["pick_and_place"].mean > scores["slide"].mean
+    assert scores["slide"].mean < 0.0
+    assert scores["pick_and_place"].per_seed.shape == (6,)

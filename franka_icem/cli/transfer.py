@@ -68,7 +68,9 @@ def transfer_score_cmd(
     ),
     seeds: int = typer.Option(5, "--seeds", help="Number of downstream seeds (0 .. N-1)."),
     reward: str | None = typer.Option(None, "--reward", help="Downstream reward kind."),
-    steps: int = typer.Option(1, "--upstream-steps", help="Upstream steps whose elites are scored."),
+    steps: int = typer.Option(
+        0, "--upstream-steps", help="Upstream steps whose elite sets form E_U (0: every step)."
+    ),
 ) -> None:
     """Rank upstream tasks for a downstream task by the paper's dR(U -> D) (higher helps more)."""
     from franka_icem.planners import load_transfer_library, resolve_transfer_library
