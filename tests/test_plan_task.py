@@ -176,6 +176,7 @@ def test_pick_and_place_pipeline_succeeds_on_the_fr3_replay(tmp_path: Path) -> N
     assert result.fr3_success, result.replay.reasons
 
 
+@pytest.mark.slow
 def test_transfer_score_ranks_pick_and_place_above_slide_for_stack() -> None:
     """The paper's criterion on the shipped libraries: Pick&Place is a better upstream task for
     Stack than Slide (dR(P&P -> Stack) > dR(Slide -> Stack), and Slide's is negative)."""
