@@ -8,9 +8,18 @@ from typing import Annotated
 import typer
 
 from franka_icem.cli._app import app, console, err_console, handle_errors
+from franka_icem.cli._validation_options import (
+    CartesianMarginOption,
+    MarginOption,
+    PayloadMassOption,
+    PlanToleranceOption,
+    PositionPaddingOption,
+    SkipOption,
+    StartQOption,
+    TorqueMarginOption,
+)
 from franka_icem.cli.validate import config_from_options, print_report
 from franka_icem.errors import ConfigError, ValidationFailed
-from franka_icem.validation.config import CHECK_FAMILIES
 from franka_icem.validation.report import ValidationReport
 
 __all__ = ["export"]
@@ -34,22 +43,14 @@ def export(
     twin: Annotated[Path | None, typer.Option(
         help="Twin config whose table, shelf and objects are the obstacles (default: a table at z = 0)."
     )] = None,
-    margin: Annotated[float, typer.Option(
-        help="Safety factor in (0, 1] on joint velocity, acceleration and jerk limits.")] = 0.9,
-    position_padding: Annotated[float, typer.Option(
-        help="Inward shift of the joint position limits [rad].")] = 0.02,
-    torque_margin: Annotated[float | None, typer.Option(
-        help="Safety factor on torque limits (default: --margin).")] = None,
-    cartesian_margin: Annotated[float | None, typer.Option(
-        help="Safety factor on TCP and elbow limits (default: --margin).")] = None,
-    start_q: Annotated[str | None, typer.Option(
-        help="The robot's current configuration: 7 comma-separated values [rad].")] = None,
-    payload_mass: Annotated[float | None, typer.Option(
-        help="Mass of a grasped object [kg] (default: the heaviest scene object, else 0.5).")] = None,
-    plan_tolerance: Annotated[float, typer.Option(
-        help="Largest distance of the TCP from the plan's path [m].")] = 0.01,
-    skip: Annotated[list[str] | None, typer.Option(
-        help=f"Check family to skip (repeatable): {', '.join(CHECK_FAMILIES)}.")] = None,
+    margin: MarginOption = 0.9,
+    position_padding: PositionPaddingOption = 0.02,
+    torque_margin: TorqueMarginOption = None,
+    cartesian_margin: CartesianMarginOption = None,
+    start_q: StartQOption = None,
+    payload_mass: PayloadMassOption = None,
+    plan_tolerance: PlanToleranceOption = 0.01,
+    skip: SkipOption = None,
 ) -> None:
     """Validate and export a trajectory with a manifest; refuses one that fails validation."""
     from franka_icem.export.pipeline import export_from_file, export_from_plan
