@@ -14,7 +14,7 @@ from franka_icem.cli.plan import PLANNER_HELP, planner_overrides
 from franka_icem.errors import ConfigError
 from franka_icem.paths import trajectories_dir
 from franka_icem.planners import MPCProgress
-from franka_icem.planners.config_file import load_planner_config
+from franka_icem.planners.config_file import load_planner_config, parse_planner_settings
 from franka_icem.tasks import TASK_NAMES
 
 FORMATS = ("csv", "libfranka", "ros2", "json")
@@ -38,6 +38,11 @@ def pipeline(
     planner_config: Path | None = typer.Option(
         None, "--planner-config", help="TOML file with a [planner] table (CLI options win)."
     ),
+    settings: list[str] = typer.Option(
+        [], "--set",
+        help="Any planner setting as KEY=VALUE, repeatable: e.g. fraction_elites_reused=0.3, "
+             "keep_elites=false, transfer.elite_split=[6,10,4], transfer.alignment=clamp.",
+    ),
     max_steps: int | None = typer.Option(None, "--max-steps", help="Episode limit [control steps]."),
     twin: Path | None = typer.Option(None, "--twin", help="Twin description (TOML)."),
     fmt: str = typer.Option("csv", "--format", help=f"Export format: {', '.join(FORMATS)}."),
@@ -60,6 +65,7 @@ def pipeline(
     base = TASK_DEFAULTS[task].config
     if planner_config is not None:
         base = load_planner_config(planner_config, base)
+    base = parse_planner_settings(settings, base)
     config = planner_overrides(base, samples, elites, horizon, iterations, None, None, None, None,
                                threads)
     request = TaskPlanConfig(task=task, planner=planner, reward=reward, transfer_from=transfer_from,

@@ -13,7 +13,7 @@ from franka_icem.cli._app import app, console, handle_errors
 from franka_icem.errors import ConfigError
 from franka_icem.paths import trajectories_dir
 from franka_icem.planners import PLANNER_NAMES, MPCProgress, PlannerConfig
-from franka_icem.planners.config_file import load_planner_config
+from franka_icem.planners.config_file import load_planner_config, parse_planner_settings
 from franka_icem.tasks import TASK_NAMES
 
 PLANNER_HELP = f"Planner: {', '.join(PLANNER_NAMES)} (default: the task's, see `franka-icem tasks`)."
@@ -81,6 +81,11 @@ def plan(
     planner_config: Path | None = typer.Option(
         None, "--planner-config", help="TOML file with a [planner] table (CLI options win)."
     ),
+    settings: list[str] = typer.Option(
+        [], "--set",
+        help="Any planner setting as KEY=VALUE, repeatable: e.g. fraction_elites_reused=0.3, "
+             "keep_elites=false, transfer.elite_split=[6,10,4], transfer.alignment=clamp.",
+    ),
     max_steps: int | None = typer.Option(
         None, "--max-steps", help="Episode limit [control steps] (default: the task's)."
     ),
@@ -105,6 +110,7 @@ def plan(
     base = TASK_DEFAULTS[task].config
     if planner_config is not None:
         base = load_planner_config(planner_config, base)
+    base = parse_planner_settings(settings, base)
     config = planner_overrides(base, samples, elites, horizon, iterations, momentum, init_std,
                                beta, gamma, threads)
     request = TaskPlanConfig(task=task, planner=planner, reward=reward, transfer_from=transfer_from,

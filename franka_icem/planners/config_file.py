@@ -28,7 +28,7 @@ from typing import Any
 from franka_icem.errors import ConfigError
 from franka_icem.planners.config import PlannerConfig, TransferConfig
 
-__all__ = ["load_planner_config", "planner_config_from_dict"]
+__all__ = ["load_planner_config", "parse_planner_settings", "planner_config_from_dict"]
 
 
 def _coerce(cls: type, table: dict[str, Any], where: str) -> dict[str, Any]:
@@ -94,3 +94,30 @@ def load_planner_config(path: str | Path, base: PlannerConfig | None = None) -> 
             f"unknown table(s) {', '.join(sorted(unknown))} in {str(path)!r}; valid: [planner]"
         )
     return planner_config_from_dict(data.get("planner", {}), base)
+
+
+def parse_planner_settings(items: list[str], base: PlannerConfig) -> PlannerConfig:
+    """Apply ``KEY=VALUE`` settings (the CLI's ``--set``) on top of ``base``.
+
+    Keys are :class:`PlannerConfig` fields, or ``transfer.FIELD`` for :class:`TransferConfig`;
+    values are TOML literals (``0.3``, ``true``, ``[6, 10, 4]``), bare words are strings
+    (``transfer.alignment=stop``).
+
+    Raises:
+        ConfigError: for a malformed item, an unknown key or a bad value.
+    """
+    table: dict[str, Any] = {}
+    for item in items:
+        key, sep, raw = item.partition("=")
+        key, raw = key.strip(), raw.strip()
+        if not sep or not key or not raw:
+            raise ConfigError(f"--set {item!r}: expected KEY=VALUE, e.g. fraction_elites_reused=0.3")
+        try:
+            value = tomllib.loads(f"v = {raw}")["v"]
+        except tomllib.TOMLDecodeError:
+            value = raw
+        if key.startswith("transfer."):
+            table.setdefault("transfer", {})[key.removeprefix("transfer.")] = value
+        else:
+            table[key] = value
+    return planner_config_from_dict(table, base)

@@ -1,0 +1,60 @@
+"""Planner settings from TOML files and ``--set KEY=VALUE``."""
+
+from __future__ import annotations
+
+from pathlib import Path
+
+import pytest
+
+from franka_icem.errors import ConfigError
+from franka_icem.planners import PlannerConfig
+from franka_icem.planners.config_file import load_planner_config, parse_planner_settings
+
+
+def test_toml_file_sets_planner_and_transfer_fields(tmp_path: Path) -> None:
+    path = tmp_path / "p.toml"
+    path.write_text(
+        "[planner]\nsamples = 100\nelites = 20\nnoise_beta = 2\nkeep_elites = false\n"
+        "[planner.transfer]\nelite_split = [5, 10, 5]\nalignment = 'phase'\n"
+    )
+    cfg = load_planner_config(path)
+    assert (cfg.samples, cfg.elites, cfg.noise_beta, cfg.keep_elites) == (100, 20, 2.0, False)
+    assert cfg.transfer.elite_split == (5, 10, 5)
+    assert cfg.transfer.alignment == "phase"
+    assert cfg.horizon == PlannerConfig().horizon  # untouched fields keep their defaults
+
+
+@pytest.mark.parametrize(
+    ("text", "match"),
+    [
+        ("[planner]\nsampels = 3\n", "unknown key planner.sampels; valid keys: elites"),
+        ("[planner]\nsamples = 'many'\n", "planner.samples must be an integer"),
+        ("[planner]\nkeep_elites = 1\n", "planner.keep_elites must be true or false"),
+        ("[planer]\nsamples = 3\n", r"unknown table\(s\) planer"),
+        ("[planner.transfer]\nelite_split = [1, 2]\n", "elite_split must be a list of three"),
+        ("[planner]\nsamples = 5\nelites = 10\n", "must not exceed samples"),
+        ("[planner\n", "not valid TOML"),
+    ],
+)
+def test_bad_files_are_rejected(tmp_path: Path, text: str, match: str) -> None:
+    path = tmp_path / "bad.toml"
+    path.write_text(text)
+    with pytest.raises(ConfigError, match=match):
+        load_planner_config(path)
+
+
+def test_missing_file() -> None:
+    with pytest.raises(ConfigError, match="does not exist"):
+        load_planner_config("/nonexistent/planner.toml")
+
+
+def test_set_items() -> None:
+    cfg = parse_planner_settings(
+        ["fraction_elites_reused=0.5", "use_mean_actions=false", "transfer.alignment=clamp",
+         "transfer.elite_split=[6, 10, 4]", "momentum = 0.2"], PlannerConfig())
+    assert cfg.fraction_elites_reused == 0.5 and not cfg.use_mean_actions and cfg.momentum == 0.2
+    assert cfg.transfer.alignment == "clamp" and cfg.transfer.elite_split == (6, 10, 4)
+    with pytest.raises(ConfigError, match="expected KEY=VALUE"):
+        parse_planner_settings(["samples"], PlannerConfig())
+    with pytest.raises(ConfigError, match="unknown key planner.transfer.sideways"):
+        parse_planner_settings(["transfer.sideways=1"], PlannerConfig())
