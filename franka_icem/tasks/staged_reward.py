@@ -20,6 +20,10 @@ For objects j = 0 .. n-1 with smooth gates ``g_j = prod_{i<j} sigmoid((r - d_i) 
 * ``a_j = g_j - g_{j+1}``: the active object's weight (the gates telescope, so the weights sum to
   one); ``open`` is the finger opening over the hand's stroke, rewarded once every object is in
   place so the last object is released.
+* ``- h * sum_j overlap_j``: the hand body (not the fingers) must not touch any object, as on the
+  FR3 where replay and the validator reject such contact: ``overlap_j`` is the smallest per-axis
+  overlap of object j's box (grown by ``hand_clearance``) with the hand's collision box, zero when
+  they are apart.
 """
 
 from __future__ import annotations
@@ -50,6 +54,11 @@ class StagedRewardConfig:
         clearance_radius: r_xy [m], xy distance from the goal below which the object may descend.
         open_weight: o [-], weight of the finger opening once everything is placed.
         max_width: [m] hand stroke (normalises the opening).
+        hand_weight: h [1/m], weight of the hand/object overlap (0 switches the term off).
+        hand_offset: [m] centre of the hand's collision box above the TCP (TCP pointing down).
+        hand_half_extents: [m] half sizes of that box along world x, y, z (hand yaw 0).
+        hand_clearance: [m] distance the hand should keep from the objects.
+        object_half_size: [m] half edge of the objects (the tasks' 5 cm blocks).
     """
 
     place_radius: float = 0.02
@@ -60,13 +69,19 @@ class StagedRewardConfig:
     clearance_radius: float = 0.02
     open_weight: float = 0.2
     max_width: float = 0.08
+    hand_weight: float = 20.0
+    hand_offset: float = 0.0834
+    hand_half_extents: tuple[float, float, float] = (0.033, 0.1035, 0.047)
+    hand_clearance: float = 0.005
+    object_half_size: float = 0.025
 
     def __post_init__(self) -> None:
         for name in ("place_radius", "gate_width", "far_penalty", "clearance_radius", "max_width"):
             v = getattr(self, name)
             if not (np.isfinite(v) and v > 0):
                 raise ConfigError(f"StagedRewardConfig.{name} must be > 0, got {v!r}")
-        for name in ("clearance", "clearance_weight", "open_weight"):
+        for name in ("clearance", "clearance_weight", "open_weight", "hand_weight", "hand_clearance",
+                     "object_half_size"):
             v = getattr(self, name)
             if not (np.isfinite(v) and v >= 0):
                 raise ConfigError(f"StagedRewardConfig.{name} must be >= 0, got {v!r}")
@@ -115,6 +130,10 @@ def staged_reward(
     active = g_j - gates[..., 1:]
     reach = np.linalg.norm(p - np.asarray(tcp)[..., None, :], axis=-1)
     opening = np.clip(np.asarray(finger_width) / cfg.max_width, 0.0, 1.0)
-    return np.asarray(
-        np.sum(progress, axis=-1) - np.sum(active * reach, axis=-1) + cfg.open_weight * g_all * opening
-    )
+    total = np.sum(progress, axis=-1) - np.sum(active * reach, axis=-1) + cfg.open_weight * g_all * opening
+    if cfg.hand_weight > 0.0:
+        hand = np.asarray(tcp)[..., None, :] + np.array([0.0, 0.0, cfg.hand_offset])
+        reach_out = np.asarray(cfg.hand_half_extents) + cfg.object_half_size + cfg.hand_clearance
+        overlap = np.maximum(0.0, reach_out - np.abs(p - hand)).min(axis=-1)  # (..., n)
+        total = total - cfg.hand_weight * np.sum(overlap, axis=-1)
+    return np.asarray(total)

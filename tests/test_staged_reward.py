@@ -1,0 +1,61 @@
+"""The staged placement reward: no cliff at placing, carry height, release, hand clearance."""
+
+from __future__ import annotations
+
+import numpy as np
+import pytest
+
+from franka_icem.errors import ConfigError
+from franka_icem.tasks.staged_reward import StagedRewardConfig, staged_reward
+
+GOALS = np.array([[0.5, 0.0, 0.025], [0.5, 0.0, 0.075]])
+
+
+def reward(objects: list[list[float]], tcp: list[float], width: float = 0.0,
+           cfg: StagedRewardConfig | None = None) -> float:
+    return float(staged_reward(np.array(objects), np.array(tcp), np.array(width), GOALS, cfg))
+
+
+def test_placing_block_0_always_raises_the_reward() -> None:
+    # block 0 held 3 cm above its goal vs set down on it; block 1 far away on the table
+    block1 = [0.4, 0.15, 0.025]
+    before = reward([[0.5, 0.0, 0.055], block1], [0.5, 0.0, 0.055])
+    after = reward([[0.5, 0.0, 0.025], block1], [0.5, 0.0, 0.025])
+    assert after > before  # the exact paper form drops here (its cliff)
+
+
+def test_carrying_over_the_tower_beats_pushing_into_it() -> None:
+    placed = [0.5, 0.0, 0.025]
+    pushed = reward([placed, [0.44, 0.0, 0.025]], [0.44, 0.0, 0.025])
+    carried = reward([placed, [0.44, 0.0, 0.11]], [0.44, 0.0, 0.11])
+    assert carried > pushed
+
+
+def test_opening_is_rewarded_only_when_everything_is_placed() -> None:
+    done = [[0.5, 0.0, 0.025], [0.5, 0.0, 0.075]]
+    assert reward(done, [0.5, 0.0, 0.075], width=0.08) > reward(done, [0.5, 0.0, 0.075], width=0.0)
+    half = [[0.5, 0.0, 0.025], [0.3, 0.1, 0.025]]
+    assert reward(half, [0.3, 0.1, 0.025], 0.08) == pytest.approx(reward(half, [0.3, 0.1, 0.025], 0.0))
+
+
+def test_hand_body_touching_an_object_is_penalised() -> None:
+    objects = [[0.5, 0.0, 0.025], [0.3, 0.1, 0.025]]
+    # TCP 2 cm above block 0's top: hand bottom (TCP + 36.4 mm) clear of it
+    clear = reward(objects, [0.5, 0.0, 0.07])
+    off = StagedRewardConfig(hand_weight=0.0)
+    assert clear == pytest.approx(reward(objects, [0.5, 0.0, 0.07], cfg=off))
+    # the hand's box starts 36.4 mm above the TCP: beside a two-block tower (top at 0.1 m) with
+    # the TCP low, 3 cm off in x (box half width 33 mm), the hand body covers the upper block
+    tower = [[0.5, 0.0, 0.025], [0.5, 0.0, 0.075]]
+    beside = [0.53, 0.0, 0.03]
+    assert reward(tower, beside) < reward(tower, beside, cfg=off) - 0.2
+    # the same height 12 cm away in x: no contact, no penalty
+    far = [0.62, 0.0, 0.03]
+    assert reward(tower, far) == pytest.approx(reward(tower, far, cfg=off))
+
+
+def test_bad_config() -> None:
+    with pytest.raises(ConfigError, match="hand_weight"):
+        StagedRewardConfig(hand_weight=-1.0)
+    with pytest.raises(ConfigError, match="goals must have shape"):
+        staged_reward(np.zeros((2, 3)), np.zeros(3), np.array(0.0), np.zeros((3, 3)))
