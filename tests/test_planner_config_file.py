@@ -56,5 +56,5 @@ def test_set_items() -> None:
     assert cfg.transfer.alignment == "clamp" and cfg.transfer.elite_split == (6, 10, 4)
     with pytest.raises(ConfigError, match="expected KEY=VALUE"):
         parse_planner_settings(["samples"], PlannerConfig())
-    with pytest.raises(ConfigError, match="unknown key planner.transfer.sideways"):
+    with pytest.raises(ConfigError, match=r"unknown key planner\.transfer\.sideways"):
         parse_planner_settings(["transfer.sideways=1"], PlannerConfig())
