@@ -10,12 +10,26 @@ from rich.progress import BarColumn, Progress, TextColumn, TimeElapsedColumn
 from rich.table import Table
 
 from franka_icem.cli._app import app, console, handle_errors
-from franka_icem.cli.plan import PLANNER_HELP, planner_overrides
+from franka_icem.cli._planner_options import (
+    ElitesOption,
+    HorizonOption,
+    IterationsOption,
+    MaxStepsOption,
+    PlannerConfigOption,
+    PlannerOption,
+    RewardOption,
+    SamplesOption,
+    SeedOption,
+    SetOption,
+    TaskOption,
+    ThreadsOption,
+    TransferOption,
+    TwinOption,
+    planning_request,
+)
 from franka_icem.errors import ConfigError
 from franka_icem.paths import trajectories_dir
 from franka_icem.planners import MPCProgress
-from franka_icem.planners.config_file import load_planner_config, parse_planner_settings
-from franka_icem.tasks import TASK_NAMES
 
 FORMATS = ("csv", "libfranka", "ros2", "json")
 
@@ -23,28 +37,20 @@ FORMATS = ("csv", "libfranka", "ros2", "json")
 @app.command()
 @handle_errors
 def pipeline(
-    task: str = typer.Option(..., "--task", "-t", help=f"Task: {', '.join(TASK_NAMES)}."),
-    seed: int = typer.Option(0, "--seed", help="Episode and planner seed."),
-    planner: str | None = typer.Option(None, "--planner", "-p", help=PLANNER_HELP),
-    transfer_from: str | None = typer.Option(
-        None, "--transfer-from", help="Upstream transfer library for icem-tl (task name or .npz path)."
-    ),
-    reward: str | None = typer.Option(None, "--reward", help="Reward kind (default: the task's)."),
-    samples: int | None = typer.Option(None, "--samples", help="Population size N."),
-    elites: int | None = typer.Option(None, "--elites", help="Elite set size K."),
-    horizon: int | None = typer.Option(None, "--horizon", help="Planning horizon [control steps]."),
-    iterations: int | None = typer.Option(None, "--iterations", help="CEM iterations per step."),
-    threads: int | None = typer.Option(None, "--threads", help="Physics threads (0 = all cores)."),
-    planner_config: Path | None = typer.Option(
-        None, "--planner-config", help="TOML file with a [planner] table (CLI options win)."
-    ),
-    settings: list[str] = typer.Option(
-        [], "--set",
-        help="Any planner setting as KEY=VALUE, repeatable: e.g. fraction_elites_reused=0.3, "
-             "keep_elites=false, transfer.elite_split=[6,10,4], transfer.alignment=clamp.",
-    ),
-    max_steps: int | None = typer.Option(None, "--max-steps", help="Episode limit [control steps]."),
-    twin: Path | None = typer.Option(None, "--twin", help="Twin description (TOML)."),
+    task: TaskOption,
+    seed: SeedOption = 0,
+    planner: PlannerOption = None,
+    transfer_from: TransferOption = None,
+    reward: RewardOption = None,
+    samples: SamplesOption = None,
+    elites: ElitesOption = None,
+    horizon: HorizonOption = None,
+    iterations: IterationsOption = None,
+    threads: ThreadsOption = None,
+    planner_config: PlannerConfigOption = None,
+    settings: SetOption = None,
+    max_steps: MaxStepsOption = None,
+    twin: TwinOption = None,
     fmt: str = typer.Option("csv", "--format", help=f"Export format: {', '.join(FORMATS)}."),
     out_dir: Path | None = typer.Option(
         None, "--out-dir", "-o", help="Directory for every file written (default: trajectories/)."
@@ -56,20 +62,13 @@ def pipeline(
     """Plan a task in the twin, export a validated 1 kHz FR3 trajectory and replay it on the
     7-DoF FR3 in the same scene; exit 0 only if the task succeeds on the FR3 replay."""
     from franka_icem.pipeline import PipelineConfig, run_pipeline
-    from franka_icem.plan_task import TASK_DEFAULTS, TaskPlanConfig
 
-    if task not in TASK_NAMES:
-        raise ConfigError(f"unknown task {task!r}; valid: {', '.join(TASK_NAMES)}")
     if fmt not in FORMATS:
         raise ConfigError(f"unknown format {fmt!r}; valid: {', '.join(FORMATS)}")
-    base = TASK_DEFAULTS[task].config
-    if planner_config is not None:
-        base = load_planner_config(planner_config, base)
-    base = parse_planner_settings(settings, base)
-    config = planner_overrides(base, samples, elites, horizon, iterations, None, None, None, None,
-                               threads)
-    request = TaskPlanConfig(task=task, planner=planner, reward=reward, transfer_from=transfer_from,
-                             config=config, seed=seed, twin=twin, max_steps=max_steps).resolved()
+    request = planning_request(
+        task, planner, transfer_from, reward, planner_config, settings, seed, twin, max_steps,
+        samples=samples, elites=elites, horizon=horizon, iterations=iterations, threads=threads,
+    )
     out = out_dir or trajectories_dir()
     console.print(
         f"[bold]pipeline[/] {task} (seed {seed}): plan with [cyan]{request.planner}[/] "
