@@ -135,7 +135,7 @@ def _plan(gripper: list[float], width0: float = 0.08) -> CartesianPlan:
 
 
 def test_gripper_events_grasp_then_release() -> None:
-    plan = _plan([1, 1, -1, -0.5, -1, -1, 0.3, 1])
+    plan = _plan([1, 1, -1, -0.5, -1, -1, 0.3, 1, 1])
     closed, events = gripper_events(plan, GripperConfig())
     assert not closed
     assert [(e.waypoint, e.close) for e in events] == [(2, True), (6, False)]
@@ -146,15 +146,17 @@ def test_gripper_events_grasp_then_release() -> None:
 
 
 def test_gripper_events_debounce_and_empty_close() -> None:
-    flicker = _plan([1, -1, 1, 1, -1, -1, -1, 1])
+    flicker = _plan([1, -1, 1, 1, -1, -1, -1, 1, 1])
     _, events = gripper_events(flicker, GripperConfig(min_hold_steps=2))
     assert [(e.waypoint, e.close) for e in events] == [(4, True), (7, False)]
     _, events = gripper_events(flicker, GripperConfig(min_hold_steps=1))
     assert [e.waypoint for e in events] == [1, 2, 4, 7]
     _, events = gripper_events(flicker, GripperConfig())  # default: 3 steps (0.12 s) to count
-    assert [(e.waypoint, e.close) for e in events] == [(4, True), (7, False)]
-    empty = _plan([1, -1, -1])
-    empty = CartesianPlan(tcp=empty.tcp, gripper=empty.gripper, gripper_width=np.array([0.08, 0.0, 0.0, 0.0]),
+    # the final open holds 2 steps only: in the twin the fingers had not moved yet, no hand call
+    assert [(e.waypoint, e.close) for e in events] == [(4, True)]
+    empty = _plan([1, -1, -1, -1])
+    empty = CartesianPlan(tcp=empty.tcp, gripper=empty.gripper,
+                          gripper_width=np.array([0.08, 0.0, 0.0, 0.0, 0.0]),
                           actions=empty.actions, dt=0.04, task="t", success=True)
     _, events = gripper_events(empty, GripperConfig())
     assert events[0].action.kind == "move" and events[0].action.width == 0.0  # nothing to grasp

@@ -117,7 +117,7 @@ def gripper_events(plan: CartesianPlan, cfg: GripperConfig) -> tuple[bool, list[
 
     The hand starts closed when the twin's initial finger opening is below half the stroke,
     open otherwise. A command (> 0 open, <= 0 close) that differs from the current state and
-    holds for ``cfg.min_hold_steps`` steps (or until the plan ends) is an event at the waypoint
+    holds for ``cfg.min_hold_steps`` steps within the plan is an event at the waypoint
     where it starts. A closing
     event grasps at the width the twin measured at the end of the closed interval (a ``move`` to
     0 when that is within ``epsilon_inner`` of closed); an opening event moves to ``open_width``.
@@ -134,8 +134,9 @@ def gripper_events(plan: CartesianPlan, cfg: GripperConfig) -> tuple[bool, list[
     t = 0
     while t < n:
         if commands[t] != closed:
-            end = min(n, t + cfg.min_hold_steps)
-            if np.all(commands[t:end] == commands[t]):  # held long enough, or until the end
+            end = t + cfg.min_hold_steps
+            # held long enough inside the plan: a change in the last steps moved nothing yet
+            if end <= n and np.all(commands[t:end] == commands[t]):
                 closed = bool(commands[t])
                 changes.append((t, closed))
         t += 1

@@ -59,8 +59,8 @@ def plan_gripper_events(plan: CartesianPlan, min_hold: int = 3) -> tuple[bool, l
 
     The hand starts closed when the twin's finger opening is below half the stroke. A command
     (> 0 open, <= 0 close) that differs from the current state and then holds for ``min_hold``
-    steps (or until the plan ends) changes it at that step; shorter flickers move nothing in the
-    twin and are not hand calls.
+    steps within the plan changes it at that step; shorter flickers (and changes in the last
+    steps) move nothing in the twin and are not hand calls.
 
     Returns:
         (initially closed, [(step, closed after the change), ...]).
@@ -70,7 +70,8 @@ def plan_gripper_events(plan: CartesianPlan, min_hold: int = 3) -> tuple[bool, l
     commands = (plan.gripper <= 0.0).tolist()
     events = []
     for k, command in enumerate(commands):
-        if command != closed and all(c == command for c in commands[k : k + min_hold]):
+        if (command != closed and k + min_hold <= len(commands)
+                and all(c == command for c in commands[k : k + min_hold])):
             closed = command
             events.append((k, closed))
     return initial, events
