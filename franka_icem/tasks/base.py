@@ -240,6 +240,23 @@ class Task:
         """
         raise NotImplementedError
 
+    def _object_episode(self, cfg: TwinConfig, seed: int | None, object_start: Array, goals: Array,
+                        layers: tuple[int, ...] = (), extras: Mapping[str, Any] | None = None) -> Episode:
+        """An episode of this task with the twin's gripper start and object sizes."""
+        from franka_icem.tasks.sampling import object_sizes
+
+        return Episode(
+            task=self.name,
+            seed=seed,
+            gripper_start=np.array(cfg.gripper.start),
+            gripper_start_width=cfg.gripper.start_width,
+            object_start=object_start,
+            object_size=object_sizes(cfg),
+            goals=goals,
+            layers=layers,
+            extras=dict(extras or {}),
+        )
+
     # -- scoring --------------------------------------------------------------------------------
     def reward(self, states: StateBatch, episode: Episode, kind: str = "dense") -> Array:
         """Reward of every state, shape ``states.shape``; higher is better.

@@ -17,7 +17,7 @@ import numpy as np
 from franka_icem.errors import ConfigError
 from franka_icem.tasks.base import Episode
 from franka_icem.tasks.multi_object import PlacementTask
-from franka_icem.tasks.sampling import object_sizes, sample_object_starts
+from franka_icem.tasks.sampling import sample_object_starts
 
 if TYPE_CHECKING:
     from franka_icem.twin.config import ShelfLayer, TwinConfig
@@ -78,16 +78,7 @@ class Shelf1Task(PlacementTask):
             for k, obj in zip(layers, cfg.objects, strict=True)
         ])
         starts = sample_object_starts(rng, cfg)
-        return Episode(
-            task=self.name,
-            seed=seed,
-            gripper_start=np.array(cfg.gripper.start),
-            gripper_start_width=cfg.gripper.start_width,
-            object_start=starts,
-            object_size=object_sizes(cfg),
-            goals=goals,
-            layers=tuple(layers),
-        )
+        return self._object_episode(cfg, seed, starts, goals, layers=tuple(layers))
 
 
 class Shelf2Task(Shelf1Task):

@@ -10,7 +10,6 @@ from numpy.typing import NDArray
 from franka_icem.errors import ConfigError
 from franka_icem.tasks.base import Episode, StateBatch, Task
 from franka_icem.tasks.sampling import (
-    object_sizes,
     rest_height,
     sample_goal_xy,
     sample_lift,
@@ -74,16 +73,7 @@ class SingleObjectTask(Task):
             goal = np.array([xy[0], xy[1], rest_height(cfg, obj) + lift])
             in_air = lift > 0.0
         starts = sample_object_starts(rng, cfg, goals_xy=goal[None, :2])
-        return Episode(
-            task=self.name,
-            seed=seed,
-            gripper_start=np.array(cfg.gripper.start),
-            gripper_start_width=cfg.gripper.start_width,
-            object_start=starts,
-            object_size=object_sizes(cfg),
-            goals=goal[None, :],
-            extras={"goal_in_air": [in_air]},
-        )
+        return self._object_episode(cfg, seed, starts, goal[None, :], extras={"goal_in_air": [in_air]})
 
     def _reward(self, states: StateBatch, episode: Episode, kind: str) -> Array:
         d = np.linalg.norm(states.objects_pos[..., 0, :] - episode.goals[0], axis=-1)

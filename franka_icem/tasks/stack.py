@@ -68,15 +68,7 @@ class StackTask(PlacementTask):
         else:
             goals = tower_goals(cfg, sample_goal_xy(rng, gc))
         starts = sample_object_starts(rng, cfg, goals_xy=goals[:1, :2])
-        return Episode(
-            task=self.name,
-            seed=seed,
-            gripper_start=np.array(cfg.gripper.start),
-            gripper_start_width=cfg.gripper.start_width,
-            object_start=starts,
-            object_size=object_sizes(cfg),
-            goals=goals,
-        )
+        return self._object_episode(cfg, seed, starts, goals)
 
 
 class Stack3Task(StackTask):
