@@ -2,10 +2,6 @@
 
 from __future__ import annotations
 
-import os
-
-os.environ.setdefault("MUJOCO_GL", "egl")  # offscreen rendering without a display; before mujoco
-
 import json
 from pathlib import Path
 from typing import TYPE_CHECKING, Annotated, Literal, cast
