@@ -1,0 +1,73 @@
+"""Experiments: grids of planning (or full pipeline) episodes, run in parallel locally or on a Ray
+cluster, written row by row to a resumable results file, and aggregated into tables and figures.
+
+    spec = load_experiment("docs/experiments/main_result.toml")
+    run_experiment(spec.episodes(), "results/main_result.csv", RunnerConfig(workers=2))
+    write_report("results/main_result.csv", "results/main_result_report")
+"""
+
+from __future__ import annotations
+
+from franka_icem.experiments.episode import episode_output_dir, run_episode
+from franka_icem.experiments.grid import (
+    AXIS_KEYS,
+    MODES,
+    EpisodeSpec,
+    ExperimentSpec,
+    experiment_from_dict,
+    load_experiment,
+    parse_seeds,
+    planner_display_name,
+)
+from franka_icem.experiments.report import CellStats, ReportResult, aggregate, write_report
+from franka_icem.experiments.results import (
+    COLUMNS,
+    ResultsFile,
+    ResultsFileError,
+    latest_rows,
+    read_results,
+    write_parquet,
+)
+from franka_icem.experiments.runner import (
+    ExperimentError,
+    RunnerConfig,
+    RunPlan,
+    RunProgress,
+    RunSummary,
+    available_cores,
+    plan_run,
+    run_experiment,
+)
+from franka_icem.experiments.stats import wilson_interval
+
+__all__ = [
+    "AXIS_KEYS",
+    "COLUMNS",
+    "MODES",
+    "CellStats",
+    "EpisodeSpec",
+    "ExperimentError",
+    "ExperimentSpec",
+    "ReportResult",
+    "ResultsFile",
+    "ResultsFileError",
+    "RunPlan",
+    "RunProgress",
+    "RunSummary",
+    "RunnerConfig",
+    "aggregate",
+    "available_cores",
+    "episode_output_dir",
+    "experiment_from_dict",
+    "latest_rows",
+    "load_experiment",
+    "parse_seeds",
+    "plan_run",
+    "planner_display_name",
+    "read_results",
+    "run_episode",
+    "run_experiment",
+    "wilson_interval",
+    "write_parquet",
+    "write_report",
+]

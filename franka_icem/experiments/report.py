@@ -1,0 +1,343 @@
+"""Aggregate a results file: per cell success rates with Wilson intervals, a markdown summary, an
+aggregate CSV and the figures of :mod:`franka_icem.experiments.figures`.
+
+A *cell* is a set of episodes that differ only by seed (same ``cell_id``). Error rows (an
+episode that raised) are not counted as failures: they are left out of ``n`` and counted in
+``errors``, because they say something about the software, not about the planner.
+"""
+
+from __future__ import annotations
+
+import csv
+import json
+import logging
+import math
+from collections.abc import Iterable, Mapping, Sequence
+from dataclasses import asdict, dataclass, field, fields
+from pathlib import Path
+from typing import Any
+
+import numpy as np
+
+from franka_icem.experiments.results import latest_rows, read_results
+from franka_icem.experiments.stats import wilson_interval
+from franka_icem.planners import PLANNER_NAMES
+from franka_icem.tasks import TASK_NAMES
+
+__all__ = ["CellStats", "ReportResult", "aggregate", "cells_from_rows", "write_report"]
+
+log = logging.getLogger(__name__)
+
+CONFIDENCE = 0.95
+
+
+def _bool(text: str) -> bool | None:
+    return {"true": True, "false": False}.get(text.strip().lower())
+
+
+def _float(text: str) -> float:
+    try:
+        return float(text)
+    except ValueError:
+        return math.nan
+
+
+def _mean(values: Sequence[float]) -> float:
+    vals = [v for v in values if math.isfinite(v)]
+    return float(np.mean(vals)) if vals else math.nan
+
+
+@dataclass(frozen=True)
+class CellStats:
+    """Statistics of one cell (episodes that differ only by seed).
+
+    Attributes:
+        cell_id: the cell's id (hash of the configuration without the seed).
+        experiment, label, mode, task, planner, reward, transfer_from: from its rows.
+        samples, elites, iterations, horizon, max_steps, settle_steps: planner settings.
+        n: episodes that ran to the end (error rows excluded).
+        successes: of those, the ones that succeeded in the twin.
+        success_rate: successes / n (nan for n = 0).
+        success_std: sample standard deviation (ddof = 1) of the per-seed success (0 or 1)
+            over the n seeds, i.e. ``sqrt(n / (n - 1) * p (1 - p))``; nan for n < 2.
+        ci_low, ci_high: 95 % Wilson score interval of the success rate.
+        errors: error rows (episodes that raised).
+        seeds: the seeds of the n episodes.
+        steps_mean: mean control steps per episode.
+        steps_success_mean: mean control steps of the successful episodes.
+        wall_time_mean_s: [s] mean wall time per episode.
+        physics_steps_mean: mean physics steps the planner simulated per episode.
+        pipeline_n: pipeline-mode episodes among the n (0 in plan mode).
+        validated: of those, the ones whose export passed validation.
+        fr3_successes: of those, the ones that succeeded on the FR3 replay.
+        fr3_rate: fr3_successes / pipeline_n; fr3_ci_low, fr3_ci_high: its Wilson interval.
+        tcp_tracking_median_m: [m] median over the replayed episodes of each one's median TCP
+            tracking error; tcp_tracking_max_m: [m] the largest TCP tracking error of any.
+        fr3_reasons: FR3 failure kinds (first word of each reason) and their counts.
+        error_messages: the distinct error messages.
+        identity: the configuration shared by the cell's episodes (``config_json`` without
+            seed, label, experiment and threads).
+    """
+
+    cell_id: str
+    experiment: str
+    label: str
+    mode: str
+    task: str
+    planner: str
+    reward: str
+    transfer_from: str
+    samples: int
+    elites: int
+    iterations: int
+    horizon: int
+    max_steps: int
+    settle_steps: int
+    n: int
+    successes: int
+    success_rate: float
+    success_std: float
+    ci_low: float
+    ci_high: float
+    errors: int
+    seeds: tuple[int, ...]
+    steps_mean: float
+    steps_success_mean: float
+    wall_time_mean_s: float
+    physics_steps_mean: float
+    pipeline_n: int = 0
+    validated: int = 0
+    fr3_successes: int = 0
+    fr3_rate: float = math.nan
+    fr3_ci_low: float = math.nan
+    fr3_ci_high: float = math.nan
+    tcp_tracking_median_m: float = math.nan
+    tcp_tracking_max_m: float = math.nan
+    fr3_reasons: Mapping[str, int] = field(default_factory=dict)
+    error_messages: tuple[str, ...] = ()
+    identity: Mapping[str, Any] = field(default_factory=dict, compare=False)
+
+    def row(self) -> dict[str, Any]:
+        """Flat dictionary for the aggregate CSV."""
+        out = asdict(self)
+        out["seeds"] = " ".join(str(s) for s in self.seeds)
+        out["fr3_reasons"] = json.dumps(dict(self.fr3_reasons), sort_keys=True)
+        out["error_messages"] = json.dumps(list(self.error_messages))
+        out["identity"] = json.dumps(self.identity, sort_keys=True)
+        return out
+
+
+def _identity(row: Mapping[str, str]) -> dict[str, Any]:
+    try:
+        data = json.loads(row["config_json"])
+    except (json.JSONDecodeError, KeyError):
+        return {}
+    for key in ("seed", "label", "experiment", "threads", "twin"):
+        data.pop(key, None)
+    return data
+
+
+def _proportion(k: int, n: int) -> tuple[float, float, float, float]:
+    """(rate, sample std, ci_low, ci_high)."""
+    if n == 0:
+        return math.nan, math.nan, math.nan, math.nan
+    p = k / n
+    std = math.sqrt(n / (n - 1) * p * (1 - p)) if n > 1 else math.nan
+    lo, hi = wilson_interval(k, n, CONFIDENCE)
+    return p, std, lo, hi
+
+
+def _cell(rows: Sequence[Mapping[str, str]]) -> CellStats:
+    first = rows[0]
+    ok = [r for r in rows if r["status"] == "ok"]
+    errs = [r for r in rows if r["status"] != "ok"]
+    success = [bool(_bool(r["success"])) for r in ok]
+    k, n = sum(success), len(ok)
+    rate, std, lo, hi = _proportion(k, n)
+    steps = [_float(r["steps"]) for r in ok]
+    pipe = [r for r in ok if r["mode"] == "pipeline"]
+    replayed = [r for r in pipe if r["fr3_success"] != ""]
+    fr3_k = sum(bool(_bool(r["fr3_success"])) for r in pipe)
+    fr3 = _proportion(fr3_k, len(pipe))
+    reasons: dict[str, int] = {}
+    for r in pipe:
+        kinds = [part.strip() for part in r["fr3_reasons"].split(";") if part.strip()]
+        if not r["fr3_reasons"] and r["fr3_success"] == "":
+            kinds = ["not replayed: " + ("twin failed" if not _bool(r["success"]) else
+                                         "export failed" if r["export_error"] else "no replay")]
+        for kind in kinds:
+            key = kind.split(":")[0]
+            reasons[key] = reasons.get(key, 0) + 1
+    tcp_med = [_float(r["tcp_tracking_median_m"]) for r in replayed]
+    tcp_max = [_float(r["tcp_tracking_max_m"]) for r in replayed]
+    return CellStats(
+        cell_id=first["cell_id"], experiment=first["experiment"], label=first["label"],
+        mode=first["mode"], task=first["task"], planner=first["planner"], reward=first["reward"],
+        transfer_from=first["transfer_from"], samples=int(first["samples"]), elites=int(first["elites"]),
+        iterations=int(first["iterations"]), horizon=int(first["horizon"]),
+        max_steps=int(first["max_steps"]), settle_steps=int(first["settle_steps"]),
+        n=n, successes=k, success_rate=rate, success_std=std, ci_low=lo, ci_high=hi,
+        errors=len(errs), seeds=tuple(sorted(int(r["seed"]) for r in ok)),
+        steps_mean=_mean(steps),
+        steps_success_mean=_mean([s for s, ok_ in zip(steps, success, strict=True) if ok_]),
+        wall_time_mean_s=_mean([_float(r["wall_time_s"]) for r in ok]),
+        physics_steps_mean=_mean([_float(r["physics_steps"]) for r in ok]),
+        pipeline_n=len(pipe), validated=sum(bool(_bool(r["validated"])) for r in pipe),
+        fr3_successes=fr3_k, fr3_rate=fr3[0], fr3_ci_low=fr3[2], fr3_ci_high=fr3[3],
+        tcp_tracking_median_m=float(np.median([v for v in tcp_med if math.isfinite(v)]))
+        if any(math.isfinite(v) for v in tcp_med) else math.nan,
+        tcp_tracking_max_m=max((v for v in tcp_max if math.isfinite(v)), default=math.nan),
+        fr3_reasons=reasons,
+        error_messages=tuple(dict.fromkeys(r["error"] for r in errs)),
+        identity=_identity(first),
+    )
+
+
+def _order(cell: CellStats) -> tuple[Any, ...]:
+    task = TASK_NAMES.index(cell.task) if cell.task in TASK_NAMES else len(TASK_NAMES)
+    planner = PLANNER_NAMES.index(cell.planner) if cell.planner in PLANNER_NAMES else len(PLANNER_NAMES)
+    return (cell.experiment, task, cell.mode, planner, cell.reward, cell.transfer_from, cell.samples,
+            cell.elites, cell.label)
+
+
+def cells_from_rows(rows: Iterable[Mapping[str, str]]) -> list[CellStats]:
+    """Group rows by ``cell_id`` (an episode's latest row only) and compute each cell's statistics,
+    ordered by experiment, task, mode, planner, reward, transfer source, samples and elites."""
+    groups: dict[str, list[Mapping[str, str]]] = {}
+    for row in latest_rows(rows):
+        groups.setdefault(row["cell_id"], []).append(row)
+    return sorted((_cell(g) for g in groups.values()), key=_order)
+
+
+def aggregate(results: str | Path) -> list[CellStats]:
+    """The cells of a results file (see :func:`cells_from_rows`).
+
+    Raises:
+        ResultsFileError: if the file is not a results file.
+    """
+    return cells_from_rows(read_results(results))
+
+
+@dataclass(frozen=True)
+class ReportResult:
+    """What :func:`write_report` wrote.
+
+    Attributes:
+        cells: the aggregated cells.
+        markdown: ``report.md``.
+        aggregate_csv: ``aggregate.csv``.
+        figures: the PNG figures drawn (only those whose cells the results contain).
+    """
+
+    cells: tuple[CellStats, ...]
+    markdown: Path
+    aggregate_csv: Path
+    figures: tuple[Path, ...]
+
+
+def _pct(x: float) -> str:
+    return "–" if not math.isfinite(x) else f"{100 * x:.0f} %"
+
+
+def _num(x: float, fmt: str = ".1f") -> str:
+    return "–" if not math.isfinite(x) else format(x, fmt)
+
+
+def _md_escape(text: str) -> str:
+    return text.replace("|", "\\|")
+
+
+def _markdown(cells: Sequence[CellStats], source: Path, n_rows: int, figures: Sequence[Path],
+              out_dir: Path) -> str:
+    lines = [
+        f"# Experiment report: `{source.name}`",
+        "",
+        f"{n_rows} rows, {len(cells)} cells, {sum(c.n for c in cells)} finished episodes, "
+        f"{sum(c.errors for c in cells)} error rows. Success is the task's success test in the twin "
+        f"at the end of the episode. CI: 95 % Wilson score interval of the success proportion; std: "
+        f"sample standard deviation (ddof = 1) of the per-seed success; error rows (episodes that raised) "
+        f"are not counted in n.",
+        "",
+        "| experiment | task | label | planner | reward | transfer | N | K | h | max steps | n | success | "
+        "std | 95 % CI | mean steps (successes) | mean wall [s] | errors |",
+        "|---|---|---|---|---|---|---|---|---|---|---|---|---|---|---|---|---|",
+    ]
+    for c in cells:
+        upstream = _md_escape(Path(c.transfer_from).stem) if c.transfer_from else "–"
+        lines.append(
+            f"| {_md_escape(c.experiment)} | {c.task} | {_md_escape(c.label)} | {c.planner} | {c.reward} | "
+            f"{upstream} | {c.samples} | {c.elites} | {c.horizon} | {c.max_steps} | {c.n} | "
+            f"{c.successes}/{c.n} ({_pct(c.success_rate)}) | {_num(c.success_std, '.2f')} | "
+            f"[{_pct(c.ci_low)}, {_pct(c.ci_high)}] | {_num(c.steps_mean)} ({_num(c.steps_success_mean)}) | "
+            f"{_num(c.wall_time_mean_s)} | {c.errors} |")
+    pipe = [c for c in cells if c.pipeline_n]
+    if pipe:
+        lines += [
+            "",
+            "## Pipeline: export, validation and the FR3 replay",
+            "",
+            "| task | label | n | twin success | validated | FR3 success | FR3 95 % CI | TCP tracking "
+            "median / max [mm] | FR3 failure kinds |",
+            "|---|---|---|---|---|---|---|---|---|",
+        ]
+        for c in pipe:
+            reasons = ", ".join(f"{k} ({v})" for k, v in sorted(c.fr3_reasons.items())) or "–"
+            lines.append(
+                f"| {c.task} | {_md_escape(c.label)} | {c.pipeline_n} | {c.successes}/{c.n} | "
+                f"{c.validated}/{c.pipeline_n} | {c.fr3_successes}/{c.pipeline_n} ({_pct(c.fr3_rate)}) | "
+                f"[{_pct(c.fr3_ci_low)}, {_pct(c.fr3_ci_high)}] | "
+                f"{_num(1e3 * c.tcp_tracking_median_m, '.2f')} / {_num(1e3 * c.tcp_tracking_max_m, '.2f')} | "
+                f"{_md_escape(reasons)} |")
+    failing = [c for c in cells if c.errors]
+    if failing:
+        lines += ["", "## Errors", ""]
+        for c in failing:
+            for msg in c.error_messages:
+                lines.append(f"- {c.task}, {_md_escape(c.label)}: `{msg}`")
+    if figures:
+        lines += ["", "## Figures", ""]
+        for fig in figures:
+            rel = fig.relative_to(out_dir) if fig.is_relative_to(out_dir) else fig
+            lines.append(f"![{fig.stem}]({rel})")
+            lines.append("")
+    return "\n".join(lines).rstrip() + "\n"
+
+
+def write_report(results: str | Path, out_dir: str | Path, figures: bool = True) -> ReportResult:
+    """Aggregate ``results`` into ``out_dir``: ``report.md``, ``aggregate.csv`` and the figures.
+
+    Args:
+        results: a results file.
+        out_dir: output directory (created).
+        figures: draw the PNG figures.
+
+    Raises:
+        ResultsFileError: if ``results`` is not a results file.
+    """
+    from franka_icem.io_utils import atomic_write_text
+
+    results, out = Path(results), Path(out_dir)
+    rows = read_results(results)
+    cells = cells_from_rows(rows)
+    out.mkdir(parents=True, exist_ok=True)
+    drawn: list[Path] = []
+    if figures and cells:
+        from franka_icem.experiments.figures import draw_figures
+
+        drawn = draw_figures(cells, out)
+    names = [f.name for f in fields(CellStats)]
+    agg = out / "aggregate.csv"
+    buf: list[str] = []
+
+    class _Sink:
+        def write(self, s: str) -> int:
+            buf.append(s)
+            return len(s)
+
+    writer = csv.DictWriter(_Sink(), fieldnames=names, lineterminator="\n")
+    writer.writeheader()
+    for c in cells:
+        writer.writerow(c.row())
+    atomic_write_text(agg, "".join(buf))
+    md = atomic_write_text(out / "report.md", _markdown(cells, results, len(rows), drawn, out))
+    return ReportResult(cells=tuple(cells), markdown=md, aggregate_csv=agg, figures=tuple(drawn))
