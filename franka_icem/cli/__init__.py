@@ -12,6 +12,7 @@ import os
 # first import of mujoco, which the command modules below trigger.
 os.environ.setdefault("MUJOCO_GL", "egl")
 
+from franka_icem.cli import experiment as _experiment  # noqa: F401
 from franka_icem.cli import export as _export  # noqa: F401  (registers commands)
 from franka_icem.cli import ik as _ik  # noqa: F401
 from franka_icem.cli import info as _info  # noqa: F401

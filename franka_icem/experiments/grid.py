@@ -9,7 +9,7 @@ whose ``[[cell]]`` tables (optional) each describe one group of episodes on top 
     planner = "icem-tl"
     elites = 20
     samples = [40, 100, 300]       # a list is an axis: one episode per value
-    max_steps = { stack = 150, slide = 50 }   # a number, a list of numbers, or one per task
+    max_steps = { stack = 150, slide = 50 }   # a table: a value (or list) per task
 
     [settings]                     # any PlannerConfig field; [settings.transfer] for transfer.*
     iterations = 3
@@ -24,8 +24,10 @@ whose ``[[cell]]`` tables (optional) each describe one group of episodes on top 
     transfer_from = "push"
 
 Every list-valued key (in the base or in a cell, after the cell has replaced the base's keys) is
-an axis; the episodes of a cell are the cartesian product of its axes and its seeds. Without
-``[[cell]]`` tables the base is the only cell. Unknown keys are errors that list the valid ones.
+an axis; the episodes of a cell are the cartesian product of its axes and its seeds. Any axis key
+but ``task`` may instead be a table with one value or list per task (every task of the cell must
+have an entry). Without ``[[cell]]`` tables the base is the only cell. Unknown keys are errors
+that list the valid ones.
 """
 
 from __future__ import annotations
@@ -238,13 +240,12 @@ def _axis_values(key: str, value: Any, where: str) -> list[Any]:
 def _check_table(table: Mapping[str, Any], where: str) -> None:
     """Type checks of one base or cell table (before merging)."""
     for key, value in table.items():
-        if key == "max_steps" and isinstance(value, dict):
-            for task, steps in value.items():
+        if key in AXIS_KEYS and key != "task" and isinstance(value, dict):
+            for task, per_task in value.items():
                 if task not in TASK_NAMES:
-                    raise ConfigError(f"{where}: max_steps names unknown task {task!r}; valid: "
+                    raise ConfigError(f"{where}: {key} names unknown task {task!r}; valid: "
                                       f"{', '.join(TASK_NAMES)}")
-                if not isinstance(steps, int) or isinstance(steps, bool) or steps < 1:
-                    raise ConfigError(f"{where}: max_steps.{task} must be an integer >= 1, got {steps!r}")
+                _axis_values(key, per_task, f"{where}: {key}.{task}")
         elif key in AXIS_KEYS:
             _axis_values(key, value, where)
         elif key == "seeds":
@@ -350,24 +351,24 @@ class ExperimentSpec:
         if "task" not in merged:
             raise ConfigError(f"{where}: no task given; set task = ... (valid: {', '.join(TASK_NAMES)})")
         seeds = parse_seeds(merged.get("seeds", 0))
-        max_steps = merged.get("max_steps")
-        axes: dict[str, list[Any]] = {}
-        for key in AXIS_KEYS:
-            if key == "max_steps" and isinstance(max_steps, dict):
-                continue
-            if key in merged:
-                axes[key] = _axis_values(key, merged[key], where)
-        names = list(axes)
         episodes = []
-        for combo in itertools.product(*(axes[k] for k in names)):
-            values = dict(zip(names, combo, strict=True))
-            if isinstance(max_steps, dict):
-                if values["task"] not in max_steps:
-                    raise ConfigError(f"{where}: max_steps has no entry for task {values['task']!r}; "
-                                      f"it has {', '.join(sorted(max_steps))}")
-                values["max_steps"] = max_steps[values["task"]]
-            for seed in seeds:
-                episodes.append(self._resolve(values, merged, seed, where))
+        for task in _axis_values("task", merged["task"], where):
+            axes: dict[str, list[Any]] = {"task": [task]}
+            for key in AXIS_KEYS[1:]:
+                if key not in merged:
+                    continue
+                value = merged[key]
+                if isinstance(value, dict):  # one value (or list) per task
+                    if task not in value:
+                        raise ConfigError(f"{where}: {key} has no entry for task {task!r}; it has "
+                                          f"{', '.join(sorted(value))}")
+                    value = value[task]
+                axes[key] = _axis_values(key, value, where)
+            names = list(axes)
+            for combo in itertools.product(*(axes[k] for k in names)):
+                values = dict(zip(names, combo, strict=True))
+                for seed in seeds:
+                    episodes.append(self._resolve(values, merged, seed, where))
         return episodes
 
     def _resolve(self, values: dict[str, Any], merged: dict[str, Any], seed: int, where: str) -> EpisodeSpec:

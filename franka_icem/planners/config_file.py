@@ -28,7 +28,12 @@ from typing import Any
 from franka_icem.errors import ConfigError
 from franka_icem.planners.config import PlannerConfig, TransferConfig
 
-__all__ = ["load_planner_config", "parse_planner_settings", "planner_config_from_dict"]
+__all__ = [
+    "load_planner_config",
+    "parse_planner_settings",
+    "planner_config_from_dict",
+    "planner_settings_table",
+]
 
 
 def _coerce(cls: type, table: dict[str, Any], where: str) -> dict[str, Any]:
@@ -106,6 +111,16 @@ def parse_planner_settings(items: list[str], base: PlannerConfig) -> PlannerConf
     Raises:
         ConfigError: for a malformed item, an unknown key or a bad value.
     """
+    return planner_config_from_dict(planner_settings_table(items), base)
+
+
+def planner_settings_table(items: list[str]) -> dict[str, Any]:
+    """``KEY=VALUE`` settings as a ``[planner]`` table (``transfer.*`` in a ``transfer``
+    sub-table), not yet checked against :class:`PlannerConfig`.
+
+    Raises:
+        ConfigError: for a malformed item.
+    """
     table: dict[str, Any] = {}
     for item in items:
         key, sep, raw = item.partition("=")
@@ -120,4 +135,4 @@ def parse_planner_settings(items: list[str], base: PlannerConfig) -> PlannerConf
             table.setdefault("transfer", {})[key.removeprefix("transfer.")] = value
         else:
             table[key] = value
-    return planner_config_from_dict(table, base)
+    return table
