@@ -23,7 +23,7 @@ import numpy as np
 from franka_icem.experiments.grid import EpisodeSpec
 from franka_icem.versions import software_versions
 
-__all__ = ["episode_output_dir", "run_episode"]
+__all__ = ["episode_output_dir", "episode_row", "run_episode"]
 
 log = logging.getLogger(__name__)
 
@@ -55,7 +55,8 @@ def _now() -> str:
     return _dt.datetime.now(_dt.UTC).isoformat(timespec="seconds")
 
 
-def _base_row(spec: EpisodeSpec) -> dict[str, Any]:
+def episode_row(spec: EpisodeSpec) -> dict[str, Any]:
+    """The identity, configuration and provenance columns of an episode's row (no outcome)."""
     cfg = spec.config
     return {
         "episode_id": spec.episode_id,
@@ -138,7 +139,7 @@ def run_episode(spec: EpisodeSpec, artifacts_dir: str | Path | None = None) -> d
     """
     from franka_icem.planners import MPCProgress
 
-    row = _base_row(spec)
+    row = episode_row(spec)
     row["started_at"] = _now()
     first_success: list[int] = []
 
