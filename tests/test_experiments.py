@@ -356,6 +356,19 @@ def test_results_file_refuses_a_corrupt_row(tmp_path: Path) -> None:
         ResultsFile(path)
 
 
+def test_parquet_copy_or_a_clear_error(tmp_path: Path, tiny_local: Path) -> None:
+    from franka_icem.experiments import write_parquet
+
+    try:
+        import pyarrow.parquet as pq
+    except ImportError:
+        with pytest.raises(ResultsFileError, match="writing Parquet needs pyarrow: pip install pyarrow"):
+            write_parquet(tiny_local, tmp_path / "r.parquet")
+        return
+    table = pq.read_table(write_parquet(tiny_local, tmp_path / "r.parquet"))
+    assert table.num_rows == 8 and tuple(table.column_names) == COLUMNS
+
+
 def test_values_round_trip_one_row_per_line(tmp_path: Path) -> None:
     path = tmp_path / "r.csv"
     with ResultsFile(path) as out:

@@ -48,6 +48,7 @@ from typing import Any
 from franka_icem.errors import ConfigError
 from franka_icem.io_utils import sha256_file
 from franka_icem.paths import scenes_dir
+from franka_icem.plan_task import TASK_DEFAULTS, TaskPlanConfig
 from franka_icem.planners import PLANNER_NAMES, PlannerConfig, resolve_transfer_library
 from franka_icem.planners.config_file import planner_config_from_dict
 from franka_icem.tasks import TASK_NAMES, TASKS
@@ -164,10 +165,8 @@ class EpisodeSpec:
         return {"experiment": self.experiment, "label": self.label, **self.identity(),
                 "twin": self.twin, "threads": self.config.threads}
 
-    def request(self) -> Any:
+    def request(self) -> TaskPlanConfig:
         """The :class:`~franka_icem.plan_task.TaskPlanConfig` that runs this episode."""
-        from franka_icem.plan_task import TaskPlanConfig
-
         return TaskPlanConfig(
             task=self.task, planner=self.planner, reward=self.reward,
             transfer_from=self.transfer_from, config=self.config, seed=self.seed,
@@ -372,8 +371,6 @@ class ExperimentSpec:
         return episodes
 
     def _resolve(self, values: dict[str, Any], merged: dict[str, Any], seed: int, where: str) -> EpisodeSpec:
-        from franka_icem.plan_task import TASK_DEFAULTS, TaskPlanConfig
-
         task = values["task"]
         if task not in TASK_NAMES:
             raise ConfigError(f"{where}: unknown task {task!r}; valid: {', '.join(TASK_NAMES)}")

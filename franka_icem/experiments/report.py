@@ -9,6 +9,7 @@ episode that raised) are not counted as failures: they are left out of ``n`` and
 from __future__ import annotations
 
 import csv
+import io
 import json
 import logging
 import math
@@ -163,8 +164,9 @@ def _cell(rows: Sequence[Mapping[str, str]]) -> CellStats:
     for r in pipe:
         kinds = [part.strip() for part in r["fr3_reasons"].split(";") if part.strip()]
         if not r["fr3_reasons"] and r["fr3_success"] == "":
-            kinds = ["not replayed: " + ("twin failed" if not _bool(r["success"]) else
-                                         "export failed" if r["export_error"] else "no replay")]
+            why = ("twin failed" if not _bool(r["success"]) else
+                   "export failed" if r["export_error"] else "no replay")
+            kinds = [f"not replayed ({why})"]
         for kind in kinds:
             key = kind.split(":")[0]
             reasons[key] = reasons.get(key, 0) + 1
@@ -325,19 +327,11 @@ def write_report(results: str | Path, out_dir: str | Path, figures: bool = True)
         from franka_icem.experiments.figures import draw_figures
 
         drawn = draw_figures(cells, out)
-    names = [f.name for f in fields(CellStats)]
-    agg = out / "aggregate.csv"
-    buf: list[str] = []
-
-    class _Sink:
-        def write(self, s: str) -> int:
-            buf.append(s)
-            return len(s)
-
-    writer = csv.DictWriter(_Sink(), fieldnames=names, lineterminator="\n")
+    buf = io.StringIO()
+    writer = csv.DictWriter(buf, fieldnames=[f.name for f in fields(CellStats)], lineterminator="\n")
     writer.writeheader()
     for c in cells:
         writer.writerow(c.row())
-    atomic_write_text(agg, "".join(buf))
+    agg = atomic_write_text(out / "aggregate.csv", buf.getvalue())
     md = atomic_write_text(out / "report.md", _markdown(cells, results, len(rows), drawn, out))
     return ReportResult(cells=tuple(cells), markdown=md, aggregate_csv=agg, figures=tuple(drawn))
