@@ -346,6 +346,14 @@ def test_results_file_refuses_another_header(tmp_path: Path) -> None:
     assert path.read_text() == "episode_id,success\nabc,true\n"  # left alone
 
 
+def test_results_file_has_one_writer(tmp_path: Path) -> None:
+    path = tmp_path / "r.csv"
+    with ResultsFile(path), pytest.raises(ResultsFileError, match="another process is writing to"):
+        ResultsFile(path)
+    with ResultsFile(path) as again:  # released on close
+        assert again.rows == []
+
+
 def test_results_file_refuses_a_corrupt_row(tmp_path: Path) -> None:
     path = tmp_path / "r.csv"
     with ResultsFile(path) as out:

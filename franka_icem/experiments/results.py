@@ -14,6 +14,7 @@ Newlines inside a value are written as ``\\n`` so that one row is always one lin
 from __future__ import annotations
 
 import csv
+import fcntl
 import io
 import logging
 import os
@@ -141,13 +142,15 @@ def latest_rows(rows: Iterable[Mapping[str, str]]) -> list[Mapping[str, str]]:
 class ResultsFile:
     """An open results file for appending rows (a context manager).
 
-    Opening repairs a torn last line, checks the header and reads the rows already there.
+    Opening takes an exclusive lock on the file (a second writer is refused), repairs a torn last
+    line, checks the header and reads the rows already there.
 
     Args:
         path: the CSV file (created with its header when missing or empty).
 
     Raises:
-        ResultsFileError: for a file with another header or a corrupt row.
+        ResultsFileError: for a file with another header or a corrupt row, or one that another
+            process has open for writing.
     """
 
     def __init__(self, path: str | Path) -> None:
@@ -162,7 +165,21 @@ class ResultsFile:
     def _open(self) -> None:
         self.path.parent.mkdir(parents=True, exist_ok=True)
         new = not self.path.exists()
-        raw = b"" if new else self.path.read_bytes()
+        self._fh = open(self.path, "a", encoding="utf-8", newline="")
+        try:
+            fcntl.flock(self._fh.fileno(), fcntl.LOCK_EX | fcntl.LOCK_NB)
+        except OSError as exc:
+            self.close()
+            raise ResultsFileError(
+                f"another process is writing to {str(self.path)!r}; wait for it or use another file") from exc
+        try:
+            self._load(new)
+        except BaseException:
+            self.close()
+            raise
+
+    def _load(self, new: bool) -> None:
+        raw = self.path.read_bytes()
         if raw and not raw.endswith(b"\n"):
             keep = raw.rfind(b"\n") + 1
             log.warning("%s: dropping a torn last line (%d bytes) left by an interrupted write",
@@ -178,7 +195,6 @@ class ResultsFile:
         except UnicodeDecodeError as exc:
             raise ResultsFileError(f"{str(self.path)!r} is not a UTF-8 CSV file: {exc}") from exc
         self.rows = _parse(self.path, text)
-        self._fh = open(self.path, "a", encoding="utf-8", newline="")
         if not text:
             self._write(_header_line())
             if new:
