@@ -39,6 +39,10 @@ class CartesianPlan:
         task: task name.
         success: whether the task's success test held at the end.
         metadata: everything else (seed, planner config, twin file and hash, wall time, versions).
+        objects: (T + 1, n, 7) [m, -] pose of each of the twin's n objects at the same instants
+            as ``tcp``: position and unit quaternion (w, x, y, z); None when the plan does not
+            carry them (plans from other sources, or written before they were recorded). The
+            validator places objects where the twin had them instead of guessing.
     """
 
     tcp: Array
@@ -49,6 +53,7 @@ class CartesianPlan:
     task: str
     success: bool
     metadata: dict[str, Any] = field(default_factory=dict)
+    objects: Array | None = None
 
     def __post_init__(self) -> None:
         tcp = np.asarray(self.tcp, dtype=np.float64)
@@ -76,6 +81,16 @@ class CartesianPlan:
                           ("actions", actions)):
             arr.setflags(write=False)
             object.__setattr__(self, name, arr)
+        if self.objects is not None:
+            objects = np.asarray(self.objects, dtype=np.float64)
+            if objects.ndim != 3 or objects.shape[0] != n + 1 or objects.shape[2] != 7:
+                raise TrajectoryFormatError(
+                    f"objects must have shape ({n + 1}, n_objects, 7), got {objects.shape}"
+                )
+            if not np.all(np.isfinite(objects)):
+                raise TrajectoryFormatError("objects contains NaN or inf")
+            objects.setflags(write=False)
+            object.__setattr__(self, "objects", objects)
 
     @property
     def num_steps(self) -> int:
@@ -89,7 +104,7 @@ class CartesianPlan:
 
     def to_dict(self) -> dict[str, Any]:
         """JSON-ready dictionary (the on-disk format)."""
-        return {
+        out: dict[str, Any] = {
             "format": PLAN_FORMAT,
             "task": self.task,
             "success": bool(self.success),
@@ -101,6 +116,9 @@ class CartesianPlan:
             "actions": self.actions.tolist(),
             "metadata": self.metadata,
         }
+        if self.objects is not None:  # absent, not null, so older plans keep their hash
+            out["objects"] = self.objects.tolist()
+        return out
 
     @classmethod
     def from_dict(cls, data: dict[str, Any]) -> CartesianPlan:
@@ -124,6 +142,8 @@ class CartesianPlan:
                 task=str(data["task"]),
                 success=bool(data["success"]),
                 metadata=dict(data.get("metadata", {})),
+                objects=(None if data.get("objects") is None
+                         else np.asarray(data["objects"], dtype=np.float64)),
             )
         except KeyError as exc:
             raise TrajectoryFormatError(f"plan file is missing the field {exc.args[0]!r}") from exc

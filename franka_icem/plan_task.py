@@ -205,6 +205,11 @@ class _TwinSystem:
         self.env, self.task, self.episode = env, task, episode
         self.tcp: list[Array] = [env.tcp.copy()]
         self.width: list[float] = [env.finger_width]
+        self.objects: list[Array] = [self._objects()]
+
+    def _objects(self) -> Array:
+        s = self.env.state()
+        return np.concatenate([s.objects_pos, s.objects_quat], axis=-1).reshape(-1, 7)
 
     def get_state(self) -> Array:
         return self.env.get_state()
@@ -213,6 +218,7 @@ class _TwinSystem:
         self.env.step(action)
         self.tcp.append(self.env.tcp.copy())
         self.width.append(self.env.finger_width)
+        self.objects.append(self._objects())
 
     def is_success(self) -> bool:
         return bool(self.task.success(self.env.state(), self.episode))
@@ -313,6 +319,7 @@ def plan_task(
         task=req.task,
         success=result.success,
         metadata=metadata,
+        objects=np.asarray(system.objects) if episode.n_objects else None,
     )
     lib = None
     if recorder is not None and len(recorder):

@@ -330,3 +330,38 @@ def test_cli_reports_a_bad_plan(tmp_path: Path) -> None:
     obstacles.write_text(json.dumps([{"name": "t", "pos": [0, 0, -1], "half_size": [1, 1, 0]}]))
     res = CliRunner().invoke(app, ["ik", str(plan_file), "--obstacles", str(obstacles)])
     assert res.exit_code == 2 and "half_size must be 3 positive numbers" in " ".join(res.output.split())
+
+
+def _grazing_plan_and_wall(gap: float) -> tuple[CartesianPlan, BoxObstacle]:
+    """A straight TCP line in +x at z = 0.2 m, and a wall beside it whose face lies ``gap`` [m]
+    from the hand's collision box (half width 0.105 m) as the hand passes it."""
+    n = 30
+    tcp = np.column_stack([np.linspace(0.40, 0.60, n), np.zeros(n), np.full(n, 0.20)])
+    source = CartesianPlan(tcp=tcp, gripper=np.ones(n - 1), gripper_width=np.full(n, 0.08),
+                           actions=np.zeros((n - 1, 4)), dt=0.04, task="t", success=True)
+    face = 0.105 + gap
+    wall = BoxObstacle("wall", pos=(0.55, face + 0.02, 0.2), half_size=(0.03, 0.02, 0.1))
+    return source, wall
+
+
+def test_clearance_wins_over_tracking_within_the_obstacle_tolerance() -> None:
+    """A plan grazing a wall 2 mm from the hand: the IK keeps its clearance and misses those
+    waypoints by a few mm (reported as held back); with no obstacle tolerance it refuses."""
+    source, wall = _grazing_plan_and_wall(0.002)
+    obstacles = (*default_obstacles(), wall)
+    path = plan_to_joint_path(source, CONFIG, obstacles=obstacles)
+    tracking = path.metadata["ik"]["tracking"]
+    held = tracking["held_back_waypoints"]
+    assert held and tracking["passed"]
+    assert CONFIG.tolerance_pos < tracking["max_position_error_m"] <= CONFIG.obstacle_tolerance_pos
+    assert tracking["min_obstacle_distance_m"] > 0.0
+    strict = IKConfig(obstacle_tolerance_pos=CONFIG.tolerance_pos)
+    with pytest.raises(TrackingError, match="held back by the obstacle constraint"):
+        plan_to_joint_path(source, strict, obstacles=obstacles)
+    # far from the wall nothing is held back
+    clear_plan, far_wall = _grazing_plan_and_wall(0.03)
+    far = plan_to_joint_path(clear_plan, CONFIG, obstacles=(*default_obstacles(), far_wall))
+    assert far.metadata["ik"]["tracking"]["held_back_waypoints"] == []
+    assert far.metadata["ik"]["tracking"]["max_position_error_m"] <= CONFIG.tolerance_pos
+    with pytest.raises(ConfigError, match="obstacle_tolerance_pos"):
+        IKConfig(obstacle_tolerance_pos=1e-3)

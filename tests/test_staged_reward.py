@@ -54,6 +54,31 @@ def test_hand_body_touching_an_object_is_penalised() -> None:
     assert reward(tower, far) == pytest.approx(reward(tower, far, cfg=off))
 
 
+def test_sliding_an_object_over_the_table_is_penalised() -> None:
+    """Block 1 moving at 0.4 m/s, the TCP 5 cm behind it: on the table (pushed) that costs
+    ``push_weight * 0.4``; carried 8 cm up, at rest, or between the fingers it costs nothing."""
+    cfg = StagedRewardConfig()
+    low = 1.0 / (1.0 + np.exp(-cfg.push_height / cfg.gate_width))  # resting: sigmoid(2) = 0.88
+    moving = np.array([[0.0, 0.0, 0.0], [0.4, 0.0, 0.0]])
+
+    def cost(z1: float, tcp: list[float], v: np.ndarray | None = moving,
+             c: StagedRewardConfig = cfg) -> float:
+        objects = np.array([[0.5, 0.0, 0.025], [0.4, 0.15, z1]])
+        still = staged_reward(objects, np.array(tcp), np.array(0.05), GOALS, c,
+                              objects_linvel=np.zeros((2, 3)))
+        pushed = staged_reward(objects, np.array(tcp), np.array(0.05), GOALS, c, objects_linvel=v)
+        return float(still - pushed)
+
+    behind = [0.35, 0.15, 0.03]
+    # 5 cm from the TCP the "between the fingers" gate is sigmoid(-6) = 0.25 %: rel 5e-3
+    assert cost(0.025, behind) == pytest.approx(cfg.push_weight * 0.4 * low, rel=5e-3)
+    assert cost(0.105, [0.35, 0.15, 0.11]) == pytest.approx(0.0, abs=1e-6)  # carried high
+    # between the fingers: the gate is sigmoid(4) = 98 %, so under 2 % of the pushed cost remains
+    assert cost(0.025, [0.4, 0.15, 0.025]) < 0.02 * cost(0.025, behind)
+    assert cost(0.025, behind, v=None) == 0.0  # no velocities: no push term
+    assert cost(0.025, behind, c=StagedRewardConfig(push_weight=0.0)) == 0.0
+
+
 def test_bad_config() -> None:
     with pytest.raises(ConfigError, match="hand_weight"):
         StagedRewardConfig(hand_weight=-1.0)

@@ -205,3 +205,60 @@ def test_workspace_floor_keeps_the_fingers_clear_of_the_table() -> None:
             lowest = min(lowest, float(pts[:, 2].min()))
         assert np.isfinite(lowest)
         assert lowest - cfg.table.top_z >= clearance + 0.004, (task, lowest)
+
+
+def test_shelf_clearance_copies_stop_the_hand_but_not_the_objects() -> None:
+    """Each shelf box has a grown, invisible copy that collides with the hand only: the planned
+    hand keeps the clearance the FR3's IK keeps, while objects still rest on the real board."""
+    from franka_icem.ik.config import IKConfig
+    from franka_icem.twin.builder import CLEARANCE_PREFIX, CONTACT_HAND_ONLY
+
+    cfg = default_twin("shelf1")
+    model = compile_spec(build_twin_spec(cfg))
+    assert cfg.physics.hand_clearance > IKConfig().collision_margin
+    boards = [model.geom(i) for i in range(model.ngeom) if model.geom(i).name.startswith("shelf_")]
+    assert boards
+    for board in boards:
+        ghost = model.geom(CLEARANCE_PREFIX + board.name)
+        assert_allclose(ghost.size, board.size + cfg.physics.hand_clearance, atol=1e-12)
+        assert_allclose(ghost.pos, board.pos, atol=1e-12)
+        assert (int(ghost.contype[0]), int(ghost.conaffinity[0])) == CONTACT_HAND_ONLY
+        assert ghost.rgba[3] == 0.0
+    ct, ca = CONTACT_HAND_ONLY
+
+    def collide(a: tuple[int, int], b: tuple[int, int]) -> bool:
+        return bool((a[0] & b[1]) or (b[0] & a[1]))
+
+    assert collide(CONTACT_HAND, (ct, ca))
+    assert not collide(CONTACT_OBJECT, (ct, ca))
+    assert not collide(CONTACT_STATIC, (ct, ca))
+    # the FR3 scene has none (the real shelf is the real shelf), nor has a twin with it off
+    fr3 = compile_spec(build_fr3_scene_spec(cfg))
+    assert not [i for i in range(fr3.ngeom) if fr3.geom(i).name.startswith(CLEARANCE_PREFIX)]
+    off = dataclasses.replace(cfg, physics=dataclasses.replace(cfg.physics, hand_clearance=0.0))
+    bare = compile_spec(build_twin_spec(off))
+    assert not [i for i in range(bare.ngeom) if bare.geom(i).name.startswith(CLEARANCE_PREFIX)]
+
+
+def test_the_hand_stops_short_of_a_shelf_board_by_the_clearance() -> None:
+    """Driving the fingers sideways into a board's edge leaves them ``hand_clearance`` away."""
+    cfg = default_twin("shelf1")
+    env = TwinEnv(cfg, "shelf1")
+    env.reset(0)
+    m, d = env.model, env.data
+    board = m.geom("shelf_layer2")
+    top = float(board.pos[2] + board.size[2])
+    y_edge = float(board.pos[1] - board.size[1])
+    # TCP 5 mm below the board's top at its x, moving +y towards its near edge
+    x = float(board.pos[0])
+    d.qpos[env.slide_qpos_idx] = [x, y_edge - 0.12, top - 0.005]
+    mujoco.mj_forward(m, d)
+    for _ in range(40):
+        env.step(np.array([0.0, 1.0, 0.0, 1.0]))
+    gap = np.inf
+    fromto = np.zeros(6)
+    for g in range(m.ngeom):
+        name = m.geom(g).name
+        if name.startswith("fr3_") and m.geom_contype[g]:
+            gap = min(gap, mujoco.mj_geomDistance(m, d, g, board.id, 0.05, fromto))
+    assert cfg.physics.hand_clearance - 0.002 < gap < cfg.physics.hand_clearance + 0.002, gap

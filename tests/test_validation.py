@@ -500,3 +500,56 @@ def test_fingers_may_touch_objects_but_not_the_hand() -> None:
     at_hand = dataclasses.replace(plate, position=tcp - 0.06 * down)  # 6 cm up, at the hand body
     hits = validate_timeline(tl, CFG, obstacles=(*default_obstacles(), at_hand)).of_kind("obstacle_collision")
     assert any("hand" in (v.joint or "") for v in hits)
+
+
+def test_object_poses_come_from_the_plan_when_it_carries_them() -> None:
+    """With the twin's object poses in the plan, the grasp phases place objects where the twin
+    had them (here: 25 cm away from the recorded start, so the grasp holds nothing and the object
+    sits at the twin's pose in every phase); without them, from the episode's start pose."""
+    from franka_icem.cartesian_plan import load_plan
+    from franka_icem.ik import plan_to_joint_path
+    from franka_icem.timing import retime
+    from franka_icem.validation.obstacles import Box
+
+    plan = load_plan(Path(__file__).parent / "data" / "plans" / "pick_and_place.plan.json")
+    assert plan.objects is None
+    path = plan_to_joint_path(plan)
+    tl = timeline_from_trajectory(retime(path))
+    grasp = next(e for e in path.metadata["ik"]["events"] if e["close"])
+    start = np.concatenate([plan.tcp[grasp["waypoint"]], [1.0, 0.0, 0.0, 0.0]])  # the block's start
+    block = Box(name="object0", kind="object", position=start[:3], half_extents=np.full(3, 0.025))
+    boxes = (*default_obstacles(), block)
+    cfg = ValidationConfig()
+    guessed = CheckContext(tl, cfg, boxes, plan=plan).phases
+    assert any(p.held == "object0" for p in guessed)  # the plan grasps the block
+
+    moved = start.copy()
+    moved[1] += 0.25
+    poses = np.repeat(moved[None, None, :], plan.num_steps + 1, axis=0)
+    with_objects = dataclasses.replace(plan, objects=poses)
+    phases = CheckContext(tl, cfg, boxes, plan=with_objects).phases
+    assert [p.held for p in phases] == [None] * len(phases)
+    for p in phases:
+        assert_allclose(p.object_poses["object0"][:3, 3], moved[:3], atol=1e-12)
+    # a trajectory that does not name its plan waypoints falls back to the guess
+    bare = dataclasses.replace(tl, metadata={})
+    assert any(p.held == "object0" for p in CheckContext(bare, cfg, boxes, plan=with_objects).phases)
+
+
+def test_plan_objects_round_trip_and_shape_check(tmp_path: Path) -> None:
+    from franka_icem.cartesian_plan import CartesianPlan, load_plan, save_plan
+    from franka_icem.errors import TrajectoryFormatError
+
+    plan = load_plan(Path(__file__).parent / "data" / "plans" / "push.plan.json")
+    old_hash = plan.sha256()
+    poses = np.zeros((plan.num_steps + 1, 1, 7))
+    poses[:, 0, 3] = 1.0
+    with_objects = dataclasses.replace(plan, objects=poses)
+    back = load_plan(save_plan(with_objects, tmp_path / "p.plan.json"))
+    assert back.objects is not None
+    assert_allclose(back.objects, poses, atol=0)
+    assert plan.sha256() == old_hash and back.sha256() != old_hash
+    with pytest.raises(TrajectoryFormatError, match="objects must have shape"):
+        CartesianPlan(tcp=plan.tcp, gripper=plan.gripper, gripper_width=plan.gripper_width,
+                      actions=plan.actions, dt=plan.dt, task=plan.task, success=True,
+                      objects=poses[:-1])

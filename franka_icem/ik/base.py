@@ -114,6 +114,9 @@ class TrackingReport:
             densified ones included.
         max_densified_orientation_error: [rad] the same for orientation.
         min_obstacle_distance: [m] smallest arm-obstacle distance over the waypoints.
+        held_back: (K,) [-] True where the obstacle constraint held the arm back from the
+            target; such a waypoint may miss it by up to ``obstacle_tolerance_pos``.
+        obstacle_tolerance_pos: [m] position tolerance at held-back waypoints.
         violations: what went wrong, one sentence each (empty when the plan was followed).
     """
 
@@ -127,14 +130,24 @@ class TrackingReport:
     max_densified_position_error: float = 0.0
     max_densified_orientation_error: float = 0.0
     min_obstacle_distance: float = float("inf")
+    held_back: NDArray[np.bool_] | None = None
+    obstacle_tolerance_pos: float = 0.0
     violations: tuple[str, ...] = ()
+
+    @property
+    def allowed_position_error(self) -> Array:
+        """(K,) [m] the position tolerance that applies at each waypoint."""
+        allowed = np.full(self.position_error.shape, self.tolerance_pos)
+        if self.held_back is not None and self.held_back.shape == allowed.shape:
+            allowed[self.held_back] = max(self.tolerance_pos, self.obstacle_tolerance_pos)
+        return allowed
 
     @property
     def passed(self) -> bool:
         """True when every waypoint is within tolerance and nothing was violated."""
         return (
             not self.violations
-            and bool(np.all(self.position_error <= self.tolerance_pos))
+            and bool(np.all(self.position_error <= self.allowed_position_error))
             and bool(np.all(self.orientation_error <= self.tolerance_rot))
         )
 
@@ -165,6 +178,11 @@ class TrackingReport:
                 None if not np.isfinite(self.min_obstacle_distance) else self.min_obstacle_distance
             ),
             "tolerance_pos_m": self.tolerance_pos,
+            "held_back_waypoints": (
+                [] if self.held_back is None
+                else self.plan_index[self.held_back].astype(int).tolist()
+            ),
+            "obstacle_tolerance_pos_m": self.obstacle_tolerance_pos,
             "tolerance_rot_deg": float(np.rad2deg(self.tolerance_rot)),
             "violations": list(self.violations),
         }

@@ -75,6 +75,11 @@ class IKConfig:
         backend: ``"mink"`` (on the FR3 MJCF) or ``"placo"`` (on the FR3 URDF).
         tolerance_pos: largest TCP position error [m] at any waypoint (default 2 mm).
         tolerance_rot_deg: largest TCP orientation error [deg] at any waypoint (default 1 deg).
+        obstacle_tolerance_pos: largest TCP position error [m] accepted at a target the obstacle
+            constraint holds back (the arm within ``collision_margin + 2 mm`` of an obstacle):
+            clearance wins over tracking there, by at most this much; every such waypoint is
+            reported. The validator's plan tolerance (10 mm by default) still bounds it. Set it
+            to ``tolerance_pos`` to treat a held-back target as missed.
         yaw: TCP yaw [rad] about the base z axis; the TCP points straight down and its x axis
             makes this angle with the base x axis (0 is the ready pose's orientation).
         densify_step: largest TCP distance [m] between successive IK targets; the plan's
@@ -110,6 +115,7 @@ class IKConfig:
     backend: Literal["mink", "placo"] = "mink"
     tolerance_pos: float = 2e-3
     tolerance_rot_deg: float = 1.0
+    obstacle_tolerance_pos: float = 5e-3
     yaw: float = 0.0
     densify_step: float = 0.005
     min_densify_step: float = 2.5e-4
@@ -140,6 +146,12 @@ class IKConfig:
                      "orientation_cost", "min_distance_from_limits", "step_dt",
                      "collision_detection_distance"):
             _positive(name, getattr(self, name))
+        if not (np.isfinite(self.obstacle_tolerance_pos)
+                and self.obstacle_tolerance_pos >= self.tolerance_pos):
+            raise ConfigError(
+                f"obstacle_tolerance_pos must be >= tolerance_pos ({self.tolerance_pos} m), got "
+                f"{self.obstacle_tolerance_pos!r}"
+            )
         if not (np.isfinite(self.posture_cost) and self.posture_cost >= 0.0):
             raise ConfigError(f"posture_cost must be >= 0, got {self.posture_cost!r}")
         if not np.isfinite(self.yaw):

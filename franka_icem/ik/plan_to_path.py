@@ -182,6 +182,11 @@ def _near_limits(q: Array, lo: Array, hi: Array, margin: float = 0.02) -> str:
     return ("; at its joint limit: " + ", ".join(near)) if near else ""
 
 
+def _held_back(backend: IKBackend, q: Array, config: IKConfig) -> bool:
+    """The obstacle constraint is active at ``q`` (the arm within 2 mm of its margin)."""
+    return backend.obstacle_distance(q)[0] <= config.collision_margin + 2e-3
+
+
 def _near_obstacle(backend: IKBackend, q: Array, config: IKConfig) -> str:
     dist, pair = backend.obstacle_distance(q)
     if dist <= config.collision_margin + 2e-3:
@@ -204,6 +209,7 @@ class _Tracked:
     index: list[float]
     pos_err: list[float]
     rot_err: list[float]
+    held: list[bool]
 
 
 def _track_segment(
@@ -215,7 +221,7 @@ def _track_segment(
     lo, hi = bounds
     q_prev = backend.q
     p_prev = tcp[first].copy()
-    out = _Tracked([q_prev.copy()], [p_prev.copy()], [float(first)], [], [])
+    out = _Tracked([q_prev.copy()], [p_prev.copy()], [float(first)], [], [], [False])
     pos0, rot0 = backend.tcp_pose(q_prev)
     pos_prev = pos0
     out.pos_err.append(float(np.linalg.norm(pos0 - p_prev)))
@@ -234,7 +240,13 @@ def _track_segment(
             except IKError as exc:
                 raise TrackingError(f"{where}: target {np.round(p, 4).tolist()} m: {exc}",
                                     waypoint=wp) from exc
-            if step.position_error > config.tolerance_pos or step.orientation_error > config.tolerance_rot:
+            held = False
+            if (step.position_error > config.tolerance_pos
+                    and step.position_error <= config.obstacle_tolerance_pos
+                    and step.orientation_error <= config.tolerance_rot
+                    and _held_back(backend, step.q, config)):
+                held = True  # clearance wins over tracking; reported per waypoint
+            elif step.position_error > config.tolerance_pos or step.orientation_error > config.tolerance_rot:
                 raise TrackingError(
                     f"{where}: target {np.round(p, 4).tolist()} m missed by "
                     f"{step.position_error * 1e3:.2f} mm and "
@@ -271,6 +283,7 @@ def _track_segment(
             out.index.append(idx)
             out.pos_err.append(step.position_error)
             out.rot_err.append(step.orientation_error)
+            out.held.append(held)
             q_prev, p_prev, pos_prev, idx_prev = step.q, p, step.position, idx
             pending.popleft()
     return out
@@ -414,6 +427,8 @@ def plan_to_joint_path(
     idx_all = np.concatenate([np.asarray(tr.index) for tr in tracked]) if tracked else np.zeros(1)
     pe_all = np.concatenate([np.asarray(tr.pos_err) for tr in tracked]) if tracked else np.zeros(1)
     re_all = np.concatenate([np.asarray(tr.rot_err) for tr in tracked]) if tracked else np.zeros(1)
+    held_all = (np.concatenate([np.asarray(tr.held, dtype=bool) for tr in tracked]) if tracked
+                else np.zeros(1, dtype=bool))
     exact = np.abs(idx_all - np.round(idx_all)) < 1e-9
     order = np.round(idx_all[exact]).astype(int)
     _, first_occ = np.unique(order, return_index=True)
@@ -433,8 +448,13 @@ def plan_to_joint_path(
         tolerance_pos=config.tolerance_pos, tolerance_rot=config.tolerance_rot,
         max_densified_position_error=float(np.max(pe_all)),
         max_densified_orientation_error=float(np.max(re_all)),
-        min_obstacle_distance=min_dist, violations=tuple(violations),
+        min_obstacle_distance=min_dist, held_back=held_all[sel],
+        obstacle_tolerance_pos=config.obstacle_tolerance_pos, violations=tuple(violations),
     )
+    held_sel = held_all[sel]
+    if np.any(held_sel):
+        logger.info("the obstacle constraint held the TCP back at %d waypoint(s), by at most %.1f mm",
+                    int(np.sum(held_sel)), 1e3 * float(np.max(report.position_error[held_sel])))
     if not report.passed:
         raise TrackingError("the joint path does not follow the plan: " + "; ".join(violations),
                             report=report)

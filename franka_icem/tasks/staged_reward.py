@@ -24,6 +24,12 @@ For objects j = 0 .. n-1 with smooth gates ``g_j = prod_{i<j} sigmoid((r - d_i) 
   FR3 where replay and the validator reject such contact: ``overlap_j`` is the smallest per-axis
   overlap of object j's box (grown by ``hand_clearance``) with the hand's collision box, zero when
   they are apart.
+* ``- k * sum_j |v_xy_j| * sigmoid((s + h_push - z_j) / w) * (1 - sigmoid((r_h - |p_j - p_tcp|) / w))``:
+  an object must not slide over the table (``s`` its half size, so ``z_j = s`` when it rests
+  there) unless it is between the fingers (within ``r_h`` of the TCP): it is to be grasped and
+  carried, not pushed. Pushing survives neither the FR3's retiming (the arm moves at other speeds and stops
+  at every gripper event) nor the pads' other contact, so a pushed placement that succeeds in the
+  twin misses on the FR3 replay.
 """
 
 from __future__ import annotations
@@ -59,6 +65,12 @@ class StagedRewardConfig:
         hand_half_extents: [m] half sizes of that box along world x, y, z (hand yaw 0).
         hand_clearance: [m] distance the hand should keep from the objects.
         object_half_size: [m] half edge of the objects (the tasks' 5 cm blocks).
+        push_weight: k [s/m], weight of an object's horizontal speed while it rests low on the
+            table (0 switches the term off).
+        push_height: h_push [m], height above resting on the table below which a moving object
+            counts as pushed rather than carried.
+        held_radius: r_h [m], distance of an object's centre from the TCP within which it is
+            between the fingers (being grasped or held), so its motion is no push.
     """
 
     place_radius: float = 0.02
@@ -74,6 +86,9 @@ class StagedRewardConfig:
     hand_half_extents: tuple[float, float, float] = (0.033, 0.1035, 0.047)
     hand_clearance: float = 0.005
     object_half_size: float = 0.025
+    push_weight: float = 0.5
+    push_height: float = 0.01
+    held_radius: float = 0.02
 
     def __post_init__(self) -> None:
         for name in ("place_radius", "gate_width", "far_penalty", "clearance_radius", "max_width"):
@@ -81,7 +96,7 @@ class StagedRewardConfig:
             if not (np.isfinite(v) and v > 0):
                 raise ConfigError(f"StagedRewardConfig.{name} must be > 0, got {v!r}")
         for name in ("clearance", "clearance_weight", "open_weight", "hand_weight", "hand_clearance",
-                     "object_half_size"):
+                     "object_half_size", "push_weight", "push_height", "held_radius"):
             v = getattr(self, name)
             if not (np.isfinite(v) and v >= 0):
                 raise ConfigError(f"StagedRewardConfig.{name} must be >= 0, got {v!r}")
@@ -97,6 +112,7 @@ def staged_reward(
     finger_width: Array,
     goals: Array,
     config: StagedRewardConfig | None = None,
+    objects_linvel: Array | None = None,
 ) -> Array:
     """The staged reward for states of any leading shape ``...``.
 
@@ -106,6 +122,8 @@ def staged_reward(
         finger_width: (...,) [m] finger opening.
         goals: (n, 3) [m] goal centres.
         config: parameters.
+        objects_linvel: (..., n, 3) [m/s] object velocities, for the push term (None: no push
+            term).
 
     Returns:
         (...,) reward (higher is better; at most ``open_weight``).
@@ -136,4 +154,10 @@ def staged_reward(
         reach_out = np.asarray(cfg.hand_half_extents) + cfg.object_half_size + cfg.hand_clearance
         overlap = np.maximum(0.0, reach_out - np.abs(p - hand)).min(axis=-1)  # (..., n)
         total = total - cfg.hand_weight * np.sum(overlap, axis=-1)
+    if cfg.push_weight > 0.0 and objects_linvel is not None:
+        v = np.asarray(objects_linvel, dtype=np.float64)
+        low = _sigmoid((cfg.object_half_size + cfg.push_height - p[..., 2]) / cfg.gate_width)
+        held = _sigmoid((cfg.held_radius - reach) / cfg.gate_width)
+        slide = np.linalg.norm(v[..., :2], axis=-1) * low * (1.0 - held)  # (..., n)
+        total = total - cfg.push_weight * np.sum(slide, axis=-1)
     return np.asarray(total)

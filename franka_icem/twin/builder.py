@@ -10,7 +10,9 @@ any other source of geometry, the two cannot drift apart.
 Collision filtering (contype / conaffinity bits): static geometry (table, shelf, floor) is
 ``1 / 0``, the hand ``2 / 1`` and objects ``4 / 7``, so the hand touches static geometry and
 objects, objects touch everything, and static geometry and the hand's own parts never collide
-with themselves. Goal markers are sites and never collide.
+with themselves. Goal markers are sites and never collide. In the twin only, each shelf board and
+post has an invisible copy grown by ``physics.hand_clearance`` (``8 / 2``: only the hand touches
+it), so the planned hand keeps the clearance the FR3's IK keeps.
 """
 
 from __future__ import annotations
@@ -49,6 +51,9 @@ SLIDE_ACTUATORS = SLIDE_JOINTS
 CONTACT_STATIC = (1, 0)
 CONTACT_HAND = (2, 1)
 CONTACT_OBJECT = (4, 7)
+CONTACT_HAND_ONLY = (8, 2)
+CLEARANCE_PREFIX = "clearance_"
+"""Name prefix of the twin's grown, hand-only copies of the shelf geometry."""
 
 FINGER_ARMATURE = 0.1
 """Least armature [kg] of each finger joint in the twin. The fingers are light (~15 g); with less,
@@ -313,7 +318,23 @@ def build_twin_spec(cfg: TwinConfig) -> mujoco.MjSpec:
     from franka_icem.tasks import get_task
 
     add_environment(spec, cfg, n_goals=max(1, get_task(cfg.task).n_goals))
+    _add_hand_clearance(spec, ph.hand_clearance)
     return spec
+
+
+def _add_hand_clearance(spec: mujoco.MjSpec, clearance: float) -> None:
+    """Give every shelf box a copy grown by ``clearance`` [m] that only the hand collides with."""
+    if clearance <= 0.0:
+        return
+    for geom in list(spec.worldbody.geoms):
+        if not geom.name.startswith("shelf_layer") or geom.type != _BOX:
+            continue
+        ghost = spec.worldbody.add_geom(
+            name=CLEARANCE_PREFIX + geom.name, type=_BOX, pos=list(geom.pos), quat=list(geom.quat),
+            size=[float(h) + clearance for h in geom.size[:3]], group=3,
+            rgba=[1.0, 0.3, 0.2, 0.0], contype=CONTACT_HAND_ONLY[0],
+            conaffinity=CONTACT_HAND_ONLY[1], friction=list(geom.friction))
+        ghost.mass = 0.0
 
 
 def build_fr3_scene_spec(cfg: TwinConfig) -> mujoco.MjSpec:

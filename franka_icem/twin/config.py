@@ -83,6 +83,12 @@ class PhysicsConfig:
             one will not reproduce. ``"proportional"``: ``0.08 m * clip(gripper_gain * a[3], 0,
             1)``, a continuous opening (for planning studies; such plans do not transfer as well).
         gripper_gain: gain of the ``proportional`` mode.
+        hand_clearance: [m] distance the twin's hand and fingers keep from the shelf, enforced
+            physically: every shelf board and post gets an invisible copy grown by this much
+            that only the hand collides with (objects still rest on the real board). It makes
+            the planner keep the clearance the FR3's IK and validator keep from static geometry
+            (5 mm), so a plan that threads the fingers past a board edge stays convertible.
+            0 switches it off.
     """
 
     timestep: float = 0.002
@@ -97,6 +103,7 @@ class PhysicsConfig:
     finger_damping: float = 2.0
     gripper_mode: str = "binary"
     gripper_gain: float = 4.0
+    hand_clearance: float = 0.007
 
     @property
     def control_dt(self) -> float:
@@ -530,6 +537,7 @@ def _read_physics(t: _Table | None) -> PhysicsConfig:
         finger_damping=t.number("finger_damping", 2.0, lo=0.0, hi=1e4, unit="N s/m"),
         gripper_mode=t.string("gripper_mode", ("binary", "proportional"), "binary"),
         gripper_gain=t.number("gripper_gain", 4.0, lo=0.0, hi=100.0, lo_open=True),
+        hand_clearance=t.number("hand_clearance", 0.007, lo=0.0, hi=0.05, unit="m"),
     )
     t.finish()
     return cfg

@@ -4,6 +4,12 @@ Grasp phases follow the gripper actions: a ``grasp`` picks the scene object the 
 nearest object whose box, grown by ``GRASP_CAPTURE``, contains the TCP); from then on the object
 moves rigidly with the TCP, its mass is a payload at the TCP and it is not an obstacle; the next
 ``move`` (opening) releases it where the TCP put it, and it is an obstacle again at that pose.
+
+When the plan carries the twin's object poses (``CartesianPlan.objects``) and the trajectory's
+metadata names the plan waypoint of each gripper action (``ik.events``), objects are placed where
+the twin had them instead: at a grasp, where it was grasped; during each phase, where the twin had
+every free object at the phase's end (a released object where it came to rest, a pushed one where
+it was pushed).
 """
 
 from __future__ import annotations
@@ -15,11 +21,13 @@ from functools import cached_property
 import numpy as np
 from numpy.typing import NDArray
 
+from franka_icem.cartesian_plan import CartesianPlan
 from franka_icem.trajectory_io.timeline import HOLD, Timeline
 from franka_icem.validation.config import ValidationConfig
 from franka_icem.validation.obstacles import Box
 from franka_icem.validation.report import Violation
 from franka_icem.validation.robot_model import ValidationModel, load_validation_model
+from franka_icem.validation.scene import quat_to_matrix
 
 __all__ = ["GRASP_CAPTURE", "CheckContext", "GraspPhase", "tcp_poses"]
 
@@ -45,6 +53,13 @@ def tcp_poses(vm: ValidationModel, q: Array, widths: Array | None = None) -> tup
         pos[k] = placement.translation
         rot[k] = placement.rotation
     return pos, rot
+
+
+def _pose_matrix(pose: Array) -> Array:
+    """(4, 4) transform of a (7,) pose: position [m] and unit quaternion (w, x, y, z)."""
+    T = np.eye(4)
+    T[:3, :3], T[:3, 3] = quat_to_matrix(pose[3:]), pose[:3]
+    return T
 
 
 @dataclass(frozen=True)
@@ -73,6 +88,7 @@ class CheckContext:
     cfg: ValidationConfig
     boxes: tuple[Box, ...]
     notes: list[Violation] = field(default_factory=list)
+    plan: CartesianPlan | None = None
 
     @cached_property
     def model(self) -> ValidationModel:
@@ -111,18 +127,24 @@ class CheckContext:
         holding = False
         tcp_T_obj = np.eye(4)
         start = 0
-        for (first, _), act in zip(self.tl.action_rows, self.tl.gripper_actions, strict=True):
+        twin = self._twin_object_poses()
+        for k, ((first, _), act) in enumerate(zip(self.tl.action_rows, self.tl.gripper_actions,
+                                                  strict=True)):
             row = max(first - 1, 0)
             world_T_tcp = np.eye(4)
             world_T_tcp[:3, :3], world_T_tcp[:3, 3] = rot[row], pos[row]
             change = (act.kind == "grasp") or (act.kind == "move" and holding)
             if not change:
                 continue
+            if twin is not None:  # where the twin had the free objects when this action came
+                objects.update({n: T for n, T in twin[k].items() if n != held})
             phases.append(GraspPhase(start, first - 1, held,
                                      self._payload(by_name.get(held) if held else None) if holding else 0.0,
                                      {n: T for n, T in objects.items() if n != held}))
             start = first
             if act.kind == "grasp":
+                if twin is not None:
+                    objects.update(twin[k])
                 held = self._pick(objects, by_name, pos[row])
                 holding = True
                 if held is None and objects:
@@ -137,10 +159,41 @@ class CheckContext:
                 if held is not None:
                     objects[held] = world_T_tcp @ tcp_T_obj
                 held, holding = None, False
+        if twin is not None:
+            objects.update({n: T for n, T in twin[len(self.tl.gripper_actions)].items() if n != held})
         phases.append(GraspPhase(start, self.tl.num_rows - 1, held,
                                  self._payload(by_name.get(held) if held else None) if holding else 0.0,
                                  {n: T for n, T in objects.items() if n != held}))
         return [p for p in phases if p.last_row >= p.first_row]
+
+    def _twin_object_poses(self) -> list[dict[str, Array]] | None:
+        """Where the twin had each object at each gripper action and at the plan's end.
+
+        Returns None unless the plan carries object poses and the trajectory names the plan
+        waypoint of every gripper action (action 0 puts the hand in its starting state at
+        waypoint 0; the others follow ``ik.events`` with waypoints > 0).
+        """
+        plan = self.plan
+        if plan is None or plan.objects is None:
+            return None
+        ik = self.tl.metadata.get("ik") if isinstance(self.tl.metadata, dict) else None
+        events = ik.get("events") if isinstance(ik, dict) else None
+        if not isinstance(events, list):
+            return None
+        try:
+            waypoints = [0] + [int(e["waypoint"]) for e in events if int(e["waypoint"]) > 0]
+        except (KeyError, TypeError, ValueError):
+            return None
+        if len(waypoints) != len(self.tl.gripper_actions) or max(waypoints) > plan.num_steps:
+            return None
+        names = [b.name for b in self.boxes if b.kind == "object"]
+        if len(names) != plan.objects.shape[1]:
+            return None
+        out = []
+        for w in [*waypoints, plan.num_steps]:
+            out.append({f"object{i}": _pose_matrix(plan.objects[w, i])
+                        for i in range(plan.objects.shape[1]) if f"object{i}" in names})
+        return out
 
     @staticmethod
     def _pick(objects: dict[str, Array], by_name: dict[str, Box], tcp: Array) -> str | None:

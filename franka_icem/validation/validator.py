@@ -128,7 +128,7 @@ def validate_timeline(
     model_skip = None if seven and finite else (
         "needs 7 joints" if not seven else "non-finite samples")
 
-    ctx = CheckContext(tl, cfg, boxes)
+    ctx = CheckContext(tl, cfg, boxes, plan=plan)
 
     def dynamics() -> list[Violation]:
         from franka_icem.validation.dynamics_checks import check_torques
