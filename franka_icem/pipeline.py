@@ -7,14 +7,15 @@ its own command calls, so a pipeline run and the stage-by-stage commands give th
 
 from __future__ import annotations
 
+import dataclasses
 import logging
 from collections.abc import Callable
 from dataclasses import dataclass, field
 from pathlib import Path
-from typing import TYPE_CHECKING
+from typing import TYPE_CHECKING, Any
 
 from franka_icem.cartesian_plan import save_plan
-from franka_icem.errors import FrankaIcemError, ValidationFailed
+from franka_icem.errors import ConfigError, FrankaIcemError, ValidationFailed
 from franka_icem.plan_task import PlanResult, TaskPlanConfig, plan_task
 from franka_icem.planners import MPCProgress
 
@@ -40,6 +41,10 @@ class PipelineConfig:
         video_fps: video frame rate.
         video_size: (width, height) in pixels, multiples of 16.
         plots: write replay plots into ``<out_dir>/<name>_plots/``.
+        attempts: plans to try for the same episode (planner seeds ``seed``, ``seed + 1``, ...)
+            until one succeeds in the twin, validates and succeeds on the FR3 replay; the
+            replay is the filter that tells a plan which only works in the twin. Attempt k > 1
+            writes its files with the suffix ``_try<k>``.
     """
 
     out_dir: Path
@@ -49,6 +54,11 @@ class PipelineConfig:
     video_speed: float = 2.0
     video_fps: int = 15
     video_size: tuple[int, int] = (480, 368)
+    attempts: int = 1
+
+    def __post_init__(self) -> None:
+        if self.attempts < 1:
+            raise ConfigError(f"attempts must be >= 1, got {self.attempts}")
 
 
 @dataclass(frozen=True)
@@ -61,7 +71,9 @@ class PipelineResult:
         export: the export result (None if planning failed or export raised).
         export_error: the reason the export stopped, if it did.
         replay: the FR3 replay report (None if there was nothing to replay).
-        files: every file written.
+        files: every file written (by every attempt).
+        attempt: which attempt this is (1-based).
+        earlier: one line per earlier attempt that failed, saying where and why.
     """
 
     plan: PlanResult
@@ -70,6 +82,30 @@ class PipelineResult:
     export_error: str | None = None
     replay: ReplayReport | None = None
     files: list[Path] = field(default_factory=list)
+    attempt: int = 1
+    earlier: tuple[str, ...] = ()
+
+    @property
+    def failed_stage(self) -> str | None:
+        """Where this attempt stopped (``planning``, ``validation``, ``the FR3 replay``), or None."""
+        if not self.twin_success:
+            return "planning"
+        if not self.validated:
+            return "validation"
+        if not self.fr3_success:
+            return "the FR3 replay"
+        return None
+
+    def outcome(self) -> str:
+        """One line: what happened to this attempt."""
+        seed = self.plan.plan.metadata.get("planner_seed")
+        stage = self.failed_stage
+        if stage is None:
+            return f"attempt {self.attempt} (planner seed {seed}): succeeded on the FR3 replay"
+        why = (self.export_error if stage == "validation" and self.export_error else
+               "; ".join(self.replay.reasons[:1]) if stage == "the FR3 replay" and self.replay else
+               f"no success in {self.plan.plan.num_steps} steps")
+        return f"attempt {self.attempt} (planner seed {seed}): failed at {stage}: {why}"
 
     @property
     def twin_success(self) -> bool:
@@ -107,10 +143,10 @@ def run_pipeline(
         stage: called with the name of each stage as it starts.
 
     Returns:
-        The result of every stage that ran. Planning that does not succeed stops the pipeline
-        (nothing to export); a trajectory that fails validation is not replayed.
+        The result of every stage that ran, of the first attempt that passed or else of the
+        last one. Planning that does not succeed stops an attempt (nothing to export); a
+        trajectory that fails validation is not replayed.
     """
-    from franka_icem.export.pipeline import default_output, export_from_plan
 
     def announce(name: str) -> None:
         log.info("pipeline stage: %s", name)
@@ -118,24 +154,58 @@ def run_pipeline(
             stage(name)
 
     req = request.resolved()
-    name = f"{req.task}_seed{req.seed}"
+    base = req.planner_seed if req.planner_seed is not None else req.seed
+    earlier: list[str] = []
+    files: list[Path] = []
+    result: PipelineResult | None = None
+    scene: Any = None
+    name = ""
+    for k in range(config.attempts):
+        if k:
+            announce(f"attempt {k + 1}")
+        attempt_req = dataclasses.replace(req, planner_seed=base + k)
+        name = f"{req.task}_seed{req.seed}" + (f"_try{k + 1}" if k else "")
+        result, scene = _attempt(attempt_req, config, name, progress, announce)
+        files.extend(result.files)
+        result = dataclasses.replace(result, files=list(files), attempt=k + 1, earlier=tuple(earlier))
+        if result.passed:
+            break
+        earlier.append(result.outcome())
+        log.info("pipeline: %s", earlier[-1])
+    assert result is not None
+    if result.replay is not None and scene is not None:
+        files.extend(_artefacts(result, scene, config, name, announce))
+        result = dataclasses.replace(result, files=list(files))
+    return result
+
+
+def _attempt(
+    req: TaskPlanConfig,
+    config: PipelineConfig,
+    name: str,
+    progress: Callable[[MPCProgress], None] | None,
+    announce: Callable[[str], None],
+) -> tuple[PipelineResult, Any]:
+    """One plan -> export -> replay attempt, files named ``name``; and the replay scene."""
+    from franka_icem.export.pipeline import default_output, export_from_plan
+
     out = Path(config.out_dir)
     announce("plan")
     planned = plan_task(req, progress=progress)
     plan_path = save_plan(planned.plan, out / f"{name}.plan.json")
     files = [plan_path]
     if not planned.plan.success:
-        return PipelineResult(plan=planned, plan_path=plan_path, files=files)
+        return PipelineResult(plan=planned, plan_path=plan_path, files=files), None
 
     announce("export")
     try:
         exported = export_from_plan(plan_path, config.fmt, default_output(plan_path, config.fmt))
     except ValidationFailed as exc:
         return PipelineResult(plan=planned, plan_path=plan_path, export=None,
-                              export_error=f"validation failed: {exc}", files=files)
+                              export_error=f"validation failed: {exc}", files=files), None
     except FrankaIcemError as exc:
         return PipelineResult(plan=planned, plan_path=plan_path, export=None,
-                              export_error=str(exc), files=files)
+                              export_error=str(exc), files=files), None
     files.extend(exported.files)
     files.append(exported.manifest)
 
@@ -143,18 +213,26 @@ def run_pipeline(
     from franka_icem.replay import replay_file
 
     report, scene = replay_file(exported.files[0], plan=plan_path)
+    return PipelineResult(plan=planned, plan_path=plan_path, export=exported, replay=report,
+                          files=files), scene
+
+
+def _artefacts(result: PipelineResult, scene: Any, config: PipelineConfig, name: str,
+               announce: Callable[[str], None]) -> list[Path]:
+    """The replay video and plots of the attempt the pipeline returns."""
+    assert result.replay is not None
+    out = Path(config.out_dir)
+    files: list[Path] = []
     if config.video:
         announce("video")
         from franka_icem.replay.video import VideoConfig, render_replay_video
 
         vcfg = VideoConfig(fps=config.video_fps, width=config.video_size[0],
                            height=config.video_size[1], speed=config.video_speed)
-        files.append(Path(render_replay_video(report, scene, out / f"{name}.replay.mp4", vcfg)))
+        files.append(Path(render_replay_video(result.replay, scene, out / f"{name}.replay.mp4", vcfg)))
     if config.plots:
         announce("plots")
         from franka_icem.replay.plots import write_plots
 
-        files.extend(Path(p) for p in write_plots(report, out / f"{name}_plots"))
-    return PipelineResult(plan=planned, plan_path=plan_path, export=exported, replay=report,
-                          files=files)
-
+        files.extend(Path(p) for p in write_plots(result.replay, out / f"{name}_plots"))
+    return files

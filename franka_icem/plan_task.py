@@ -62,12 +62,14 @@ class TaskDefaults:
         reward: reward kind.
         transfer_from: upstream library (task name) for ``icem-tl``, else None.
         config: planner settings.
+        max_steps: episode limit [control steps] (None: the task's episode length).
     """
 
     planner: str
     reward: str
     transfer_from: str | None
     config: PlannerConfig
+    max_steps: int | None = None
 
 
 TASK_DEFAULTS: dict[str, TaskDefaults] = {
@@ -75,12 +77,17 @@ TASK_DEFAULTS: dict[str, TaskDefaults] = {
     "push": TaskDefaults("icem", "dense", None, PlannerConfig()),
     "slide": TaskDefaults("icem-tl", "dense", "push", PlannerConfig(elites=10)),
     "pick_and_place": TaskDefaults("icem", "dense", None, PlannerConfig()),
-    "stack": TaskDefaults("icem-tl", "staged", "pick_and_place", PlannerConfig(elites=20)),
-    "stack3": TaskDefaults("icem-tl", "staged", "pick_and_place", PlannerConfig(elites=20)),
-    "shelf1": TaskDefaults("icem", "staged", None, PlannerConfig(elites=20)),
-    "shelf2": TaskDefaults("icem-tl", "staged", "shelf1", PlannerConfig(elites=20)),
+    "stack": TaskDefaults("icem-tl", "staged", "pick_and_place", PlannerConfig(elites=20), 250),
+    "stack3": TaskDefaults("icem-tl", "staged", "pick_and_place", PlannerConfig(elites=20), 400),
+    "shelf1": TaskDefaults("icem", "staged", None, PlannerConfig(elites=20), 250),
+    "shelf2": TaskDefaults("icem-tl", "staged", "shelf1", PlannerConfig(elites=20), 400),
 }
-"""Per-task defaults (the paper: iCEM+TL with the redesigned reward for Stack and Shelf)."""
+"""Per-task defaults (the paper: iCEM+TL with the redesigned reward for Stack and Shelf).
+
+The long tasks keep the paper's 1000-step episodes (``Task.default_episode_length``, what an
+experiment runs with unless it sets ``max_steps``), but ``plan`` and ``pipeline`` stop earlier by
+default: 250 steps is 10 s in the twin, and every stack and shelf1 success measured took fewer
+than 130 (failures would otherwise plan for ~8 minutes)."""
 
 
 @dataclass(frozen=True)
@@ -94,12 +101,15 @@ class TaskPlanConfig:
         transfer_from: upstream library, a task name or a ``.npz`` path (icem-tl only; None:
             the task's default).
         config: planner settings (None: the task's default).
-        seed: episode and planner seed.
+        seed: episode seed (where objects and goals are), and the planner's seed unless
+            ``planner_seed`` is given.
         twin: twin description file (None: ``scenes/<task>.toml``).
         max_steps: episode limit [control steps] (None: the task's default length).
         record_transfer: record per-step elites to build a transfer library.
         settle_steps: after the first success, keep planning until success has held for this
             many further consecutive steps (objects pulled further in and at rest).
+        planner_seed: seed of the planner's random numbers (None: ``seed``); another planner
+            seed is another plan for the same episode.
     """
 
     task: str
@@ -112,6 +122,7 @@ class TaskPlanConfig:
     max_steps: int | None = None
     record_transfer: bool = False
     settle_steps: int = 5
+    planner_seed: int | None = None
 
     def resolved(self) -> TaskPlanConfig:
         """A copy with every None replaced by the task's default (validated)."""
@@ -141,9 +152,10 @@ class TaskPlanConfig:
             config=self.config or d.config,
             seed=self.seed,
             twin=self.twin,
-            max_steps=self.max_steps,
+            max_steps=self.max_steps if self.max_steps is not None else d.max_steps,
             record_transfer=self.record_transfer,
             settle_steps=self.settle_steps,
+            planner_seed=self.planner_seed,
         )
 
 
@@ -274,14 +286,16 @@ def plan_task(
             )
 
     planner = make_planner(
-        req.planner, problem, req.config, seed=req.seed, library=library, episode_length=max_steps
+        req.planner, problem, req.config,
+        seed=req.seed if req.planner_seed is None else req.planner_seed,
+        library=library, episode_length=max_steps
     )
     system = _TwinSystem(env, task, episode)
     recorder = TransferRecorder() if req.record_transfer else None
     log.info("planning %s with %s (%s reward), seed %d", req.task, req.planner, req.reward, req.seed)
     t0 = time.perf_counter()
     result = run_mpc(system, planner, max_steps, progress=progress, recorder=recorder,
-                     settle_steps=req.settle_steps)
+                     settle_steps=req.settle_steps, hold_while_settling=(3,))
     wall = time.perf_counter() - t0
 
     final = env.state()
@@ -292,6 +306,7 @@ def plan_task(
     twin_file = req.twin
     metadata: dict[str, Any] = {
         "seed": req.seed,
+        "planner_seed": req.seed if req.planner_seed is None else req.planner_seed,
         "planner": req.planner,
         "planner_config": req.config.to_dict(),
         "reward": req.reward,

@@ -164,6 +164,25 @@ def test_gripper_events_debounce_and_empty_close() -> None:
     assert closed and events == []
 
 
+def test_grasp_width_is_what_the_fingers_held_not_a_flicker_at_the_end() -> None:
+    """The twin holds a 47 mm block, then a one-step open flicker (ignored as a hand call) lets
+    the fingers spring open and start closing again before the real release: the grasp's
+    expected width is the 47 mm held, not the 15 mm the fingers passed at the end."""
+    gripper = [1, 1, -1, -1, -1, -1, -1, -1, 1, -1, -1, 1, 1, 1]
+    base = _plan(gripper)
+    width = np.array(base.gripper_width)
+    width[1:3] = 0.08
+    width[3:9] = [0.06, 0.047, 0.047, 0.047, 0.047, 0.047]
+    width[9:12] = [0.076, 0.02, 0.015]
+    width[12:] = 0.08
+    plan = CartesianPlan(tcp=base.tcp, gripper=base.gripper, gripper_width=width,
+                         actions=base.actions, dt=0.04, task="t", success=True)
+    _, events = gripper_events(plan, GripperConfig())
+    assert [(e.waypoint, e.close) for e in events] == [(2, True), (11, False)]
+    assert events[0].action.kind == "grasp"
+    assert events[0].action.width == pytest.approx(0.047)
+
+
 # --- backends ----------------------------------------------------------------------------------
 
 

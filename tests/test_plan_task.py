@@ -12,7 +12,7 @@ from typer.testing import CliRunner
 from franka_icem.cartesian_plan import load_plan
 from franka_icem.cli import app
 from franka_icem.errors import ConfigError
-from franka_icem.plan_task import TASK_DEFAULTS, TaskPlanConfig, plan_task
+from franka_icem.plan_task import TASK_DEFAULTS, PlanResult, TaskPlanConfig, plan_task
 from franka_icem.planners import PlannerConfig, save_transfer_library
 
 runner = CliRunner()
@@ -189,3 +189,41 @@ def test_transfer_score_ranks_pick_and_place_above_slide_for_stack() -> None:
     assert scores["pick_and_place"].mean > scores["slide"].mean
     assert scores["slide"].mean < 0.0
     assert scores["pick_and_place"].per_seed.shape == (6,)
+
+
+def test_pipeline_attempts_replan_the_same_episode_until_the_fr3_replay_passes(
+        tmp_path: Path, monkeypatch: pytest.MonkeyPatch) -> None:
+    """Attempt k plans the same episode (seed) with planner seed seed + k - 1, names its files
+    ``_try<k>``, and the pipeline stops at the first attempt that passes every stage."""
+    import franka_icem.pipeline as pipeline_module
+    from franka_icem.cartesian_plan import CartesianPlan
+    from franka_icem.pipeline import PipelineConfig, PipelineResult, run_pipeline
+    from franka_icem.tasks import Episode
+
+    calls: list[tuple[int, int | None, str]] = []
+
+    def fake_attempt(req, config, name, progress, announce):  # type: ignore[no-untyped-def]
+        calls.append((req.seed, req.planner_seed, name))
+        success = len(calls) == 2
+        plan = CartesianPlan(tcp=np.zeros((2, 3)), gripper=np.ones(1), gripper_width=np.full(2, 0.08),
+                             actions=np.zeros((1, 4)), dt=0.04, task=req.task, success=success,
+                             metadata={"planner_seed": req.planner_seed})
+        episode = Episode(task=req.task, seed=req.seed, gripper_start=np.zeros(3),
+                          gripper_start_width=0.08, object_start=np.zeros((0, 7)),
+                          object_size=np.zeros((0, 3)), goals=np.zeros((1, 3)))
+        planned = PlanResult(plan=plan, episode=episode)
+        result = PipelineResult(plan=planned, plan_path=tmp_path / f"{name}.plan.json",
+                                files=[tmp_path / f"{name}.plan.json"])
+        if success:  # pretend every later stage passed as well
+            monkeypatch.setattr(PipelineResult, "passed", property(lambda self: True))
+        return result, None
+
+    monkeypatch.setattr(pipeline_module, "_attempt", fake_attempt)
+    result = run_pipeline(TaskPlanConfig(task="reach", seed=4),
+                          PipelineConfig(out_dir=tmp_path, video=False, plots=False, attempts=3))
+    assert calls == [(4, 4, "reach_seed4"), (4, 5, "reach_seed4_try2")]
+    assert result.attempt == 2
+    assert len(result.earlier) == 1 and "attempt 1 (planner seed 4): failed at planning" in result.earlier[0]
+    assert [p.name for p in result.files] == ["reach_seed4.plan.json", "reach_seed4_try2.plan.json"]
+    with pytest.raises(ConfigError, match="attempts must be >= 1"):
+        PipelineConfig(out_dir=tmp_path, attempts=0)

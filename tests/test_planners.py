@@ -161,6 +161,26 @@ def test_planner_reaches_the_target(model, name: str) -> None:
     assert result.steps < 60
 
 
+def test_settling_keeps_held_action_components_at_their_success_value(model) -> None:
+    """After the first success MPC goes on for ``settle_steps``; the held components (the twin's
+    gripper command) stay at the value of the step that reached success."""
+    system = ToySystem(model)
+    planner = make_planner("icem", make_problem(model), PlannerConfig(horizon=15), seed=0)
+    result = run_mpc(system, planner, max_steps=80, settle_steps=6, hold_while_settling=(2,))
+    assert result.success
+    # replay to find the first success step
+    replay = ToySystem(model)
+    first = None
+    for t, a in enumerate(result.actions):
+        replay.step(a)
+        if first is None and replay.is_success():
+            first = t
+    assert first is not None and result.steps > first + 1
+    settle = result.actions[first + 1:, 2]
+    np.testing.assert_array_equal(settle, np.full(settle.shape, result.actions[first, 2]))
+    assert not np.all(result.actions[first + 1:, 0] == result.actions[first, 0])  # others move
+
+
 def test_icem_beats_random_shooting_at_equal_budget(model) -> None:
     errors = {}
     for name in ("rs", "icem"):

@@ -35,7 +35,20 @@ def test_opening_is_rewarded_only_when_everything_is_placed() -> None:
     done = [[0.5, 0.0, 0.025], [0.5, 0.0, 0.075]]
     assert reward(done, [0.5, 0.0, 0.075], width=0.08) > reward(done, [0.5, 0.0, 0.075], width=0.0)
     half = [[0.5, 0.0, 0.025], [0.3, 0.1, 0.025]]
-    assert reward(half, [0.3, 0.1, 0.025], 0.08) == pytest.approx(reward(half, [0.3, 0.1, 0.025], 0.0))
+    no_idle = StagedRewardConfig(idle_open_weight=0.0)
+    assert reward(half, [0.3, 0.1, 0.025], 0.08, no_idle) == pytest.approx(
+        reward(half, [0.3, 0.1, 0.025], 0.0, no_idle))
+
+
+def test_idle_fingers_should_be_open_unless_an_object_is_between_them() -> None:
+    cfg = StagedRewardConfig()
+    half = [[0.5, 0.0, 0.025], [0.3, 0.1, 0.025]]
+    # nothing between the fingers: open beats closed by idle_open_weight
+    away = [0.4, -0.1, 0.1]
+    assert reward(half, away, 0.08) - reward(half, away, 0.0) == pytest.approx(cfg.idle_open_weight)
+    # block 1 between them: closing (to grasp) costs under 2 % of that
+    at_block = [0.3, 0.1, 0.025]
+    assert reward(half, at_block, 0.08) - reward(half, at_block, 0.0) < 0.02 * cfg.idle_open_weight
 
 
 def test_hand_body_touching_an_object_is_penalised() -> None:
@@ -56,7 +69,8 @@ def test_hand_body_touching_an_object_is_penalised() -> None:
 
 def test_sliding_an_object_over_the_table_is_penalised() -> None:
     """Block 1 moving at 0.4 m/s, the TCP 5 cm behind it: on the table (pushed) that costs
-    ``push_weight * 0.4``; carried 8 cm up, at rest, or between the fingers it costs nothing."""
+    ``push_weight * (0.4 - push_speed)``; carried 8 cm up, slower than ``push_speed``, or between
+    the fingers it costs nothing."""
     cfg = StagedRewardConfig()
     low = 1.0 / (1.0 + np.exp(-cfg.push_height / cfg.gate_width))  # resting: sigmoid(2) = 0.88
     moving = np.array([[0.0, 0.0, 0.0], [0.4, 0.0, 0.0]])
@@ -71,12 +85,35 @@ def test_sliding_an_object_over_the_table_is_penalised() -> None:
 
     behind = [0.35, 0.15, 0.03]
     # 5 cm from the TCP the "between the fingers" gate is sigmoid(-6) = 0.25 %: rel 5e-3
-    assert cost(0.025, behind) == pytest.approx(cfg.push_weight * 0.4 * low, rel=5e-3)
-    assert cost(0.105, [0.35, 0.15, 0.11]) == pytest.approx(0.0, abs=1e-6)  # carried high
+    assert cost(0.025, behind) == pytest.approx(cfg.push_weight * (0.4 - cfg.push_speed) * low, rel=5e-3)
+    assert cost(0.105, [0.35, 0.15, 0.11]) == pytest.approx(0.0, abs=1e-5)  # carried high
     # between the fingers: the gate is sigmoid(4) = 98 %, so under 2 % of the pushed cost remains
     assert cost(0.025, [0.4, 0.15, 0.025]) < 0.02 * cost(0.025, behind)
     assert cost(0.025, behind, v=None) == 0.0  # no velocities: no push term
+    assert cost(0.025, behind, v=0.2 * moving) == 0.0  # 0.08 m/s: inside the dead band
     assert cost(0.025, behind, c=StagedRewardConfig(push_weight=0.0)) == 0.0
+
+
+def test_objects_keep_clear_of_the_shelf_boards() -> None:
+    """A board 9 x 20 cm, top at z = 0.2 m: a block resting on it costs nothing; one scraping
+    its front edge (1 cm below the top, 1 cm in) costs ``obstacle_weight`` times the overlap."""
+    cfg = StagedRewardConfig()
+    board = np.array([[0.635, 0.2, 0.2 - 0.0075, 0.045, 0.1, 0.0075]])
+    goals = np.array([[0.635, 0.2, 0.225]])
+    tcp = np.array([0.5, 0.0, 0.3])
+
+    def cost(obj: list[float]) -> float:
+        o = np.array([obj])
+        return float(staged_reward(o, tcp, np.array(0.0), goals, cfg)
+                     - staged_reward(o, tcp, np.array(0.0), goals, cfg, obstacles=board))
+
+    assert cost([0.635, 0.2, 0.225]) == pytest.approx(0.0, abs=1e-9)  # resting on the board
+    assert cost([0.40, 0.0, 0.025]) == 0.0  # on the table, far away
+    # front edge at x = 0.59: block centre 1.5 cm in front of it (x overlap 0.025 + 0.045 + 0.01
+    # - 0.06 = 0.02 m), its top at 0.19 m, 5 mm above the board's underside (z overlap 0.005 m)
+    scrape = cost([0.575, 0.2, 0.165])
+    assert scrape == pytest.approx(cfg.obstacle_weight * 0.005, rel=1e-9)
+    assert cost([0.575, 0.2, 0.21]) > scrape  # further up into the board: a larger overlap
 
 
 def test_bad_config() -> None:

@@ -37,7 +37,8 @@ SetOption = Annotated[list[str] | None, typer.Option(
     help="Any planner setting as KEY=VALUE, repeatable: e.g. fraction_elites_reused=0.3, "
          "keep_elites=false, transfer.elite_split=[6,10,4], transfer.alignment=clamp.")]
 MaxStepsOption = Annotated[int | None, typer.Option(
-    "--max-steps", help="Episode limit [control steps] (default: the task's).")]
+    "--max-steps", help="Episode limit [control steps] (default: the task's; stack and shelf1 250, "
+    "stack3 and shelf2 400).")]
 SeedOption = Annotated[int, typer.Option("--seed", help="Episode and planner seed.")]
 TwinOption = Annotated[Path | None, typer.Option(
     "--twin", help="Twin description (TOML); default scenes/<task>.toml.")]

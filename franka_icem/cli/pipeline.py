@@ -57,6 +57,11 @@ def pipeline(
     ),
     video: bool = typer.Option(True, "--video/--no-video", help="Render the FR3 replay as MP4."),
     plots: bool = typer.Option(True, "--plots/--no-plots", help="Write replay plots (PNG)."),
+    attempts: int = typer.Option(
+        3, "--attempts", min=1,
+        help="Plans to try for the same episode (planner seeds SEED, SEED+1, ...) until one "
+             "succeeds on the FR3 replay; 1 reports the first plan as it is.",
+    ),
     quiet: bool = typer.Option(False, "--quiet", "-q", help="No progress bar."),
 ) -> None:
     """Plan a task in the twin, export a validated 1 kHz FR3 trajectory and replay it on the
@@ -89,16 +94,23 @@ def pipeline(
             bar.update(job, completed=p.step, total=p.max_steps, ret=p.best_return)
 
         def on_stage(name: str) -> None:
-            if name != "plan":
+            if name.startswith("attempt"):
+                bar.reset(job, description="plan")
+                console.print(f"[yellow]{escape(name)}[/]: the previous plan failed; planning again "
+                              "for the same episode")
+            elif name != "plan":
                 bar.update(job, description=name)
 
-        result = run_pipeline(request, PipelineConfig(out_dir=out, fmt=fmt, video=video, plots=plots),
-                              progress=on_progress, stage=on_stage)
+        config = PipelineConfig(out_dir=out, fmt=fmt, video=video, plots=plots, attempts=attempts)
+        result = run_pipeline(request, config, progress=on_progress, stage=on_stage)
 
     plan = result.plan.plan
-    table = Table(title=f"{task}, seed {seed}", show_header=False)
+    title = f"{task}, seed {seed}" + (f", attempt {result.attempt} of {attempts}" if attempts > 1 else "")
+    table = Table(title=title, show_header=False)
     table.add_column("stage")
     table.add_column("result")
+    for line in result.earlier:
+        table.add_row("earlier attempt", f"[yellow]{escape(line)}[/]")
 
     def ok(flag: bool) -> str:
         return "[green]yes[/]" if flag else "[red]no[/]"
@@ -120,9 +132,9 @@ def pipeline(
     table.add_row("files", "\n".join(escape(str(p)) for p in result.files))
     console.print(table)
     if result.passed:
-        console.print(f"[bold green]{task} succeeded on the FR3 replay[/]")
+        which = f" (attempt {result.attempt} of {attempts})" if attempts > 1 else ""
+        console.print(f"[bold green]{task} succeeded on the FR3 replay{which}[/]")
         return
-    stage = ("planning" if not result.twin_success else
-             "validation" if not result.validated else "the FR3 replay")
-    console.print(f"[bold red]{task} failed at {stage}[/]")
+    tried = f" (all {attempts} attempts)" if attempts > 1 else ""
+    console.print(f"[bold red]{task} failed at {result.failed_stage}{tried}[/]")
     raise typer.Exit(code=1)

@@ -119,8 +119,10 @@ def gripper_events(plan: CartesianPlan, cfg: GripperConfig) -> tuple[bool, list[
     open otherwise. A command (> 0 open, <= 0 close) that differs from the current state and
     holds for ``cfg.min_hold_steps`` steps within the plan is an event at the waypoint
     where it starts. A closing
-    event grasps at the width the twin measured at the end of the closed interval (a ``move`` to
-    0 when that is within ``epsilon_inner`` of closed); an opening event moves to ``open_width``.
+    event grasps at the width the twin's fingers held over the closed interval once they had
+    closed (the median from ``min_hold_steps`` steps after the command on, so neither the
+    closing nor a flicker of the command at its end counts; a ``move`` to 0 when that is within
+    ``epsilon_inner`` of closed); an opening event moves to ``open_width``.
 
     Returns:
         (initially closed, events in order).
@@ -144,7 +146,8 @@ def gripper_events(plan: CartesianPlan, cfg: GripperConfig) -> tuple[bool, list[
     current = float(width[0])
     for i, (wp, close) in enumerate(changes):
         until = changes[i + 1][0] if i + 1 < len(changes) else n
-        target = float(width[until]) if close else cfg.open_width
+        held = width[min(wp + cfg.min_hold_steps, until):until + 1]
+        target = float(np.median(held)) if close else cfg.open_width
         action = _hand_action(close, current, target, cfg)
         events.append(GripperEvent(waypoint=wp, close=close, width=action.width, action=action))
         current = action.width

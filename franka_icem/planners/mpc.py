@@ -84,6 +84,7 @@ def run_mpc(
     stop_on_success: bool = True,
     on_step: Callable[[int, StepInfo], None] | None = None,
     settle_steps: int = 0,
+    hold_while_settling: tuple[int, ...] = (),
 ) -> MPCResult:
     """Plan and execute until the system reports success or ``max_steps`` steps.
 
@@ -99,6 +100,10 @@ def run_mpc(
             for this many further consecutive steps (0: stop at the first success). A plan that ends
             just inside a threshold is fragile on the real robot; a few more steps of MPC pull
             the objects further in and let them come to rest.
+        hold_while_settling: action components kept at their value of the step that reached
+            success for as long as success holds (the twin's gripper command: a hand that let go
+            of the placed objects, or holds one in the air, keeps doing so instead of closing on
+            something while the objects settle).
 
     Returns:
         The executed actions and statistics.
@@ -110,6 +115,8 @@ def run_mpc(
     start = time.perf_counter()
     success = system.is_success()
     held = 1 if success else 0
+    hold = list(hold_while_settling)
+    frozen: Array | None = None
     for t in range(max_steps):
         if success and stop_on_success and held > settle_steps:
             break
@@ -118,6 +125,9 @@ def run_mpc(
         planning_time += time.perf_counter() - t0
         info = planner.last
         assert info is not None
+        if frozen is not None:
+            action = action.copy()
+            action[hold] = frozen
         system.step(action)
         actions.append(action)
         best.append(info.best_return)
@@ -127,6 +137,10 @@ def run_mpc(
             recorder.record(info.elites, info.elite_returns, info.mean, info.std)
         success = system.is_success()
         held = held + 1 if success else 0
+        if not success:
+            frozen = None
+        elif frozen is None and hold:
+            frozen = np.asarray(action, dtype=np.float64)[hold].copy()
         if on_step is not None:
             on_step(t, info)
         if progress is not None:

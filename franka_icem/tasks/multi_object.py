@@ -63,7 +63,8 @@ class PlacementTask(Task):
             return np.asarray(-np.sum(d, axis=-1))
         if kind == "staged":
             return staged_reward(states.objects_pos, states.tcp, states.finger_width, episode.goals,
-                                 self.staged, objects_linvel=states.objects_linvel)
+                                 self.staged, objects_linvel=states.objects_linvel,
+                                 obstacles=episode.extras.get("boards"))
         cfg = self.redesigned if kind == "redesigned" else self.redesigned_smooth
         return redesigned_reward(states.objects_pos, states.tcp, episode.goals, cfg)
 

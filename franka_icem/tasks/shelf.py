@@ -6,6 +6,8 @@ different random layers, object 0 on the lower one (so the redesigned reward's h
 ``max(h_1 - h_0, 0)`` points the right way). A goal is a point on its board: xy uniform inside the
 board, ``goal_margin`` plus the object's footprint radius from its edges, z the object's resting
 height on the board. Success: each object within 0.05 m of its goal, at rest and released.
+The episode's ``extras["boards"]`` lists every board as centre and half extents [m], for the
+staged reward's obstacle term.
 """
 
 from __future__ import annotations
@@ -78,7 +80,10 @@ class Shelf1Task(PlacementTask):
             for k, obj in zip(layers, cfg.objects, strict=True)
         ])
         starts = sample_object_starts(rng, cfg)
-        return self._object_episode(cfg, seed, starts, goals, layers=tuple(layers))
+        boards = [[b.center[0], b.center[1], b.top_z - 0.5 * b.size[2],
+                   0.5 * b.size[0], 0.5 * b.size[1], 0.5 * b.size[2]] for b in cfg.shelf.layers]
+        return self._object_episode(cfg, seed, starts, goals, layers=tuple(layers),
+                                    extras={"boards": boards})
 
 
 class Shelf2Task(Shelf1Task):

@@ -24,10 +24,13 @@ For objects j = 0 .. n-1 with smooth gates ``g_j = prod_{i<j} sigmoid((r - d_i) 
   FR3 where replay and the validator reject such contact: ``overlap_j`` is the smallest per-axis
   overlap of object j's box (grown by ``hand_clearance``) with the hand's collision box, zero when
   they are apart.
-* ``- k * sum_j |v_xy_j| * sigmoid((s + h_push - z_j) / w) * (1 - sigmoid((r_h - |p_j - p_tcp|) / w))``:
+* ``- k * sum_j max(0, |v_xy_j| - v_0) * low_j * (1 - near_j)`` with
+  ``low_j = sigmoid((s + h_push - z_j) / w)`` and ``near_j = sigmoid((r_h - |p_j - p_tcp|) / w)``:
   an object must not slide over the table (``s`` its half size, so ``z_j = s`` when it rests
-  there) unless it is between the fingers (within ``r_h`` of the TCP): it is to be grasped and
-  carried, not pushed. Pushing survives neither the FR3's retiming (the arm moves at other speeds and stops
+  there) faster than ``v_0`` unless it is between the fingers (within ``r_h`` of the TCP): it is
+  to be grasped and carried, not pushed or flicked. The dead band ``v_0`` leaves the small
+  nudges of an approach or a closing grasp unpunished, so the planner still dares to go near
+  an object. Pushing survives neither the FR3's retiming (the arm moves at other speeds and stops
   at every gripper event) nor the pads' other contact, so a pushed placement that succeeds in the
   twin misses on the FR3 replay.
 """
@@ -59,6 +62,8 @@ class StagedRewardConfig:
         clearance_weight: c [-].
         clearance_radius: r_xy [m], xy distance from the goal below which the object may descend.
         open_weight: o [-], weight of the finger opening once everything is placed.
+        idle_open_weight: o_idle [-], weight of the finger opening while nothing is between the
+            fingers (0 switches the term off).
         max_width: [m] hand stroke (normalises the opening).
         hand_weight: h [1/m], weight of the hand/object overlap (0 switches the term off).
         hand_offset: [m] centre of the hand's collision box above the TCP (TCP pointing down).
@@ -71,6 +76,10 @@ class StagedRewardConfig:
             counts as pushed rather than carried.
         held_radius: r_h [m], distance of an object's centre from the TCP within which it is
             between the fingers (being grasped or held), so its motion is no push.
+        push_speed: v_0 [m/s], horizontal speed below which a sliding object costs nothing.
+        obstacle_weight: b [1/m], weight of an object's overlap with the static boxes (0
+            switches the term off).
+        obstacle_clearance: [m] horizontal distance objects should keep from those boxes.
     """
 
     place_radius: float = 0.02
@@ -80,23 +89,29 @@ class StagedRewardConfig:
     clearance_weight: float = 1.0
     clearance_radius: float = 0.02
     open_weight: float = 0.2
+    idle_open_weight: float = 0.1
     max_width: float = 0.08
     hand_weight: float = 20.0
     hand_offset: float = 0.0834
     hand_half_extents: tuple[float, float, float] = (0.033, 0.1035, 0.047)
     hand_clearance: float = 0.005
     object_half_size: float = 0.025
-    push_weight: float = 0.5
+    push_weight: float = 6.0
     push_height: float = 0.01
     held_radius: float = 0.02
+    push_speed: float = 0.1
+    obstacle_weight: float = 20.0
+    obstacle_clearance: float = 0.01
 
     def __post_init__(self) -> None:
         for name in ("place_radius", "gate_width", "far_penalty", "clearance_radius", "max_width"):
             v = getattr(self, name)
             if not (np.isfinite(v) and v > 0):
                 raise ConfigError(f"StagedRewardConfig.{name} must be > 0, got {v!r}")
-        for name in ("clearance", "clearance_weight", "open_weight", "hand_weight", "hand_clearance",
-                     "object_half_size", "push_weight", "push_height", "held_radius"):
+        for name in ("clearance", "clearance_weight", "open_weight", "idle_open_weight", "hand_weight",
+                     "hand_clearance",
+                     "object_half_size", "push_weight", "push_height", "held_radius", "push_speed",
+                     "obstacle_weight", "obstacle_clearance"):
             v = getattr(self, name)
             if not (np.isfinite(v) and v >= 0):
                 raise ConfigError(f"StagedRewardConfig.{name} must be >= 0, got {v!r}")
@@ -113,6 +128,7 @@ def staged_reward(
     goals: Array,
     config: StagedRewardConfig | None = None,
     objects_linvel: Array | None = None,
+    obstacles: Array | None = None,
 ) -> Array:
     """The staged reward for states of any leading shape ``...``.
 
@@ -124,6 +140,8 @@ def staged_reward(
         config: parameters.
         objects_linvel: (..., n, 3) [m/s] object velocities, for the push term (None: no push
             term).
+        obstacles: (m, 6) [m] static boxes objects keep clear of: centre (3) and half extents
+            (3), axis-aligned (None: no obstacle term).
 
     Returns:
         (...,) reward (higher is better; at most ``open_weight``).
@@ -154,10 +172,20 @@ def staged_reward(
         reach_out = np.asarray(cfg.hand_half_extents) + cfg.object_half_size + cfg.hand_clearance
         overlap = np.maximum(0.0, reach_out - np.abs(p - hand)).min(axis=-1)  # (..., n)
         total = total - cfg.hand_weight * np.sum(overlap, axis=-1)
+    held = _sigmoid((cfg.held_radius - reach) / cfg.gate_width)  # (..., n): between the fingers
+    if cfg.idle_open_weight > 0.0:
+        total = total + cfg.idle_open_weight * opening * (1.0 - np.max(held, axis=-1))
     if cfg.push_weight > 0.0 and objects_linvel is not None:
         v = np.asarray(objects_linvel, dtype=np.float64)
         low = _sigmoid((cfg.object_half_size + cfg.push_height - p[..., 2]) / cfg.gate_width)
-        held = _sigmoid((cfg.held_radius - reach) / cfg.gate_width)
-        slide = np.linalg.norm(v[..., :2], axis=-1) * low * (1.0 - held)  # (..., n)
+        fast = np.maximum(0.0, np.linalg.norm(v[..., :2], axis=-1) - cfg.push_speed)
+        slide = fast * low * (1.0 - held)  # (..., n)
         total = total - cfg.push_weight * np.sum(slide, axis=-1)
+    if cfg.obstacle_weight > 0.0 and obstacles is not None and len(obstacles):
+        boxes = np.asarray(obstacles, dtype=np.float64).reshape(-1, 6)
+        grow = np.array([cfg.obstacle_clearance, cfg.obstacle_clearance, 0.0])
+        reach_out = boxes[:, 3:] + cfg.object_half_size + grow  # (m, 3)
+        gap = reach_out - np.abs(p[..., :, None, :] - boxes[:, :3])  # (..., n, m, 3)
+        overlap = np.maximum(0.0, gap).min(axis=-1)  # (..., n, m)
+        total = total - cfg.obstacle_weight * np.sum(overlap, axis=(-2, -1))
     return np.asarray(total)
