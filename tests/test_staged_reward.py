@@ -35,20 +35,7 @@ def test_opening_is_rewarded_only_when_everything_is_placed() -> None:
     done = [[0.5, 0.0, 0.025], [0.5, 0.0, 0.075]]
     assert reward(done, [0.5, 0.0, 0.075], width=0.08) > reward(done, [0.5, 0.0, 0.075], width=0.0)
     half = [[0.5, 0.0, 0.025], [0.3, 0.1, 0.025]]
-    no_idle = StagedRewardConfig(idle_open_weight=0.0)
-    assert reward(half, [0.3, 0.1, 0.025], 0.08, no_idle) == pytest.approx(
-        reward(half, [0.3, 0.1, 0.025], 0.0, no_idle))
-
-
-def test_idle_fingers_should_be_open_unless_an_object_is_between_them() -> None:
-    cfg = StagedRewardConfig()
-    half = [[0.5, 0.0, 0.025], [0.3, 0.1, 0.025]]
-    # nothing between the fingers: open beats closed by idle_open_weight
-    away = [0.4, -0.1, 0.1]
-    assert reward(half, away, 0.08) - reward(half, away, 0.0) == pytest.approx(cfg.idle_open_weight)
-    # block 1 between them: closing (to grasp) costs under 2 % of that
-    at_block = [0.3, 0.1, 0.025]
-    assert reward(half, at_block, 0.08) - reward(half, at_block, 0.0) < 0.02 * cfg.idle_open_weight
+    assert reward(half, [0.3, 0.1, 0.025], 0.08) == pytest.approx(reward(half, [0.3, 0.1, 0.025], 0.0))
 
 
 def test_hand_body_touching_an_object_is_penalised() -> None:

@@ -62,8 +62,6 @@ class StagedRewardConfig:
         clearance_weight: c [-].
         clearance_radius: r_xy [m], xy distance from the goal below which the object may descend.
         open_weight: o [-], weight of the finger opening once everything is placed.
-        idle_open_weight: o_idle [-], weight of the finger opening while nothing is between the
-            fingers (0 switches the term off).
         max_width: [m] hand stroke (normalises the opening).
         hand_weight: h [1/m], weight of the hand/object overlap (0 switches the term off).
         hand_offset: [m] centre of the hand's collision box above the TCP (TCP pointing down).
@@ -89,7 +87,6 @@ class StagedRewardConfig:
     clearance_weight: float = 1.0
     clearance_radius: float = 0.02
     open_weight: float = 0.2
-    idle_open_weight: float = 0.1
     max_width: float = 0.08
     hand_weight: float = 20.0
     hand_offset: float = 0.0834
@@ -108,8 +105,7 @@ class StagedRewardConfig:
             v = getattr(self, name)
             if not (np.isfinite(v) and v > 0):
                 raise ConfigError(f"StagedRewardConfig.{name} must be > 0, got {v!r}")
-        for name in ("clearance", "clearance_weight", "open_weight", "idle_open_weight", "hand_weight",
-                     "hand_clearance",
+        for name in ("clearance", "clearance_weight", "open_weight", "hand_weight", "hand_clearance",
                      "object_half_size", "push_weight", "push_height", "held_radius", "push_speed",
                      "obstacle_weight", "obstacle_clearance"):
             v = getattr(self, name)
@@ -172,12 +168,10 @@ def staged_reward(
         reach_out = np.asarray(cfg.hand_half_extents) + cfg.object_half_size + cfg.hand_clearance
         overlap = np.maximum(0.0, reach_out - np.abs(p - hand)).min(axis=-1)  # (..., n)
         total = total - cfg.hand_weight * np.sum(overlap, axis=-1)
-    held = _sigmoid((cfg.held_radius - reach) / cfg.gate_width)  # (..., n): between the fingers
-    if cfg.idle_open_weight > 0.0:
-        total = total + cfg.idle_open_weight * opening * (1.0 - np.max(held, axis=-1))
     if cfg.push_weight > 0.0 and objects_linvel is not None:
         v = np.asarray(objects_linvel, dtype=np.float64)
         low = _sigmoid((cfg.object_half_size + cfg.push_height - p[..., 2]) / cfg.gate_width)
+        held = _sigmoid((cfg.held_radius - reach) / cfg.gate_width)  # between the fingers
         fast = np.maximum(0.0, np.linalg.norm(v[..., :2], axis=-1) - cfg.push_speed)
         slide = fast * low * (1.0 - held)  # (..., n)
         total = total - cfg.push_weight * np.sum(slide, axis=-1)
