@@ -564,3 +564,17 @@ def test_experiment_spec_overrides_replace_keys_everywhere() -> None:
     eps = spec.with_overrides(samples=16, seeds="0-1", settings={"horizon": 7}).episodes()
     assert {e.config.samples for e in eps} == {16} and {e.config.horizon for e in eps} == {7}
     assert len(eps) == 4
+
+
+def test_task_override_narrows_cells_that_name_their_own_tasks() -> None:
+    """``--task slide`` on a definition whose cells name tasks keeps each cell's slide part and
+    drops cells without slide, instead of forcing slide into cells meant for other tasks."""
+    spec = ExperimentSpec(name="n", base={"task": ["push", "slide"], "seeds": "0"},
+                          cells=({"planner": "icem"},
+                                 {"task": ["push", "slide"], "planner": "cem"},
+                                 {"task": "push", "planner": "rs"}))
+    eps = spec.with_overrides(task="slide").episodes()
+    assert sorted((e.task, e.planner) for e in eps) == [("slide", "cem"), ("slide", "icem")]
+    with pytest.raises(ConfigError, match="no cell runs task"):
+        ExperimentSpec(name="n", base={"seeds": "0"},
+                       cells=({"task": "push", "planner": "rs"},)).with_overrides(task="slide")

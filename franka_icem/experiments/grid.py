@@ -303,19 +303,31 @@ class ExperimentSpec:
 
     def with_overrides(self, mode: str | None = None, **keys: Any) -> ExperimentSpec:
         """A copy in which each given key (None: not given) replaces that key in the base and in
-        every cell; ``settings`` entries are merged into every cell's settings instead."""
+        every cell; ``settings`` entries are merged into every cell's settings instead. ``task``
+        narrows instead: a cell naming its own tasks keeps those among the given ones, and is
+        dropped when none is."""
         given = {k: v for k, v in keys.items() if v is not None}
         _check_keys(given, _CELL_KEYS, "the command-line overrides")
         settings = given.pop("settings", None)
         base = {**self.base, **given}
+        only = given.pop("task", None)
+        wanted = [only] if isinstance(only, str) else list(only) if only is not None else None
         cells = []
         for cell in self.cells:
             c = {k: v for k, v in cell.items() if k not in given}
+            if wanted is not None and "task" in c:  # a cell's own tasks: keep the ones asked for
+                own = [c["task"]] if isinstance(c["task"], str) else list(c["task"])
+                keep = [t for t in own if t in wanted]
+                if not keep:
+                    continue
+                c["task"] = keep
             if settings:
                 c["settings"] = _merge_settings(c.get("settings", {}), settings)
             cells.append(c)
         if settings:
             base["settings"] = _merge_settings(base.get("settings", {}), settings)
+        if self.cells and not cells:
+            raise ConfigError(f"{self._where()}: no cell runs task(s) {', '.join(wanted or [])}")
         return dataclasses.replace(self, mode=mode or self.mode, base=base, cells=tuple(cells))
 
     def episodes(self) -> tuple[EpisodeSpec, ...]:
