@@ -531,6 +531,15 @@ def test_object_poses_come_from_the_plan_when_it_carries_them() -> None:
     assert [p.held for p in phases] == [None] * len(phases)
     for p in phases:
         assert_allclose(p.object_poses["object0"][:3, 3], moved[:3], atol=1e-12)
+    assert all(not p.moving for p in phases)
+    # the twin pushes the block 5 cm after the release: in the last phase it is "moving" (no
+    # obstacle: where it was in between is unknown), before that it is not
+    release = [e for e in path.metadata["ik"]["events"] if not e["close"]][-1]["waypoint"]
+    pushed = np.repeat(start[None, None, :], plan.num_steps + 1, axis=0)
+    pushed[release + 1:, 0, 0] += np.linspace(0.0, 0.05, plan.num_steps - release)
+    phases = CheckContext(tl, cfg, boxes, plan=dataclasses.replace(plan, objects=pushed)).phases
+    assert phases[-1].moving == frozenset({"object0"})
+    assert all(not p.moving for p in phases[:-1])
     # a trajectory that does not name its plan waypoints falls back to the guess
     bare = dataclasses.replace(tl, metadata={})
     assert any(p.held == "object0" for p in CheckContext(bare, cfg, boxes, plan=with_objects).phases)

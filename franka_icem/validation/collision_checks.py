@@ -230,7 +230,9 @@ def check_obstacle_collision(ctx: CheckContext, stats: CollisionStats | None = N
     where it was put down. The fingers (only they, not the hand or the arm) may touch objects:
     any object with ``finger_object_contact`` (the default), else only the object of the grasp
     window they are in: the object grasped at the end of the phase (the approach) and the object
-    released at its start (the retreat). Every other robot/obstacle pair keeps the clearance.
+    released at its start (the retreat). Objects the twin moved during a phase without holding
+    them (``GraspPhase.moving``: pushed, or settling) are no obstacle in that phase. Every other
+    robot/obstacle pair keeps the clearance.
     """
     import pinocchio as pin
 
@@ -262,7 +264,8 @@ def check_obstacle_collision(ctx: CheckContext, stats: CollisionStats | None = N
                 T = phase.object_poses[box.name]
                 gm.geometryObjects[ids[box.name]].placement = pin.SE3(T[:3, :3], T[:3, 3])
         active = [(g, name) for (g, name) in pair_of
-                  if name != phase.held and not (g in fingers and name in window)]
+                  if name != phase.held and name not in phase.moving
+                  and not (g in fingers and name in window)]
         gd = pin.GeometryData(gm)
         pair_ids = [pair_of[key] for key in active]
         weights = np.array([weight_of[g] for g, _ in active]).reshape(-1, 7)

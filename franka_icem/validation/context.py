@@ -8,8 +8,9 @@ moves rigidly with the TCP, its mass is a payload at the TCP and it is not an ob
 When the plan carries the twin's object poses (``CartesianPlan.objects``) and the trajectory's
 metadata names the plan waypoint of each gripper action (``ik.events``), objects are placed where
 the twin had them instead: at a grasp, where it was grasped; during each phase, where the twin had
-every free object at the phase's end (a released object where it came to rest, a pushed one where
-it was pushed).
+every free object at the phase's end (a released object where it came to rest). An object the
+twin moved by more than ``MOVING_OBJECT`` during a phase without holding it (pushed, or settling)
+is no obstacle in that phase: where it was in between is not known.
 """
 
 from __future__ import annotations
@@ -34,6 +35,9 @@ __all__ = ["GRASP_CAPTURE", "CheckContext", "GraspPhase", "tcp_poses"]
 logger = logging.getLogger(__name__)
 
 Array = NDArray[np.float64]
+
+MOVING_OBJECT = 0.01
+"""How far [m] the twin must move a free object during a grasp phase for it to count as moving."""
 
 GRASP_CAPTURE = 0.03
 """How far [m] outside an object's box the TCP may be for a grasp to pick that object."""
@@ -71,6 +75,9 @@ class GraspPhase:
         held: name of the held object, or None.
         payload: [kg] mass carried at the TCP.
         object_poses: (4, 4) pose of every scene object that is not held, by name.
+        moving: objects the twin moved during the phase without holding them (pushed, or
+            settling after a release): where they are between its ends is unknown, so they are
+            no obstacle here (the FR3 replay checks that contact physically).
     """
 
     first_row: int
@@ -78,6 +85,7 @@ class GraspPhase:
     held: str | None
     payload: float
     object_poses: dict[str, Array] = field(default_factory=dict)
+    moving: frozenset[str] = frozenset()
 
 
 @dataclass
@@ -128,6 +136,14 @@ class CheckContext:
         tcp_T_obj = np.eye(4)
         start = 0
         twin = self._twin_object_poses()
+        since = twin[0] if twin is not None else None  # twin poses at the phase's start
+
+        def moved(end: dict[str, Array] | None, holding_name: str | None) -> frozenset[str]:
+            if end is None or since is None:
+                return frozenset()
+            return frozenset(n for n, T in end.items() if n != holding_name and n in since
+                             and np.linalg.norm(T[:3, 3] - since[n][:3, 3]) > MOVING_OBJECT)
+
         for k, ((first, _), act) in enumerate(zip(self.tl.action_rows, self.tl.gripper_actions,
                                                   strict=True)):
             row = max(first - 1, 0)
@@ -140,7 +156,9 @@ class CheckContext:
                 objects.update({n: T for n, T in twin[k].items() if n != held})
             phases.append(GraspPhase(start, first - 1, held,
                                      self._payload(by_name.get(held) if held else None) if holding else 0.0,
-                                     {n: T for n, T in objects.items() if n != held}))
+                                     {n: T for n, T in objects.items() if n != held},
+                                     moved(twin[k] if twin is not None else None, held)))
+            since = twin[k] if twin is not None else None
             start = first
             if act.kind == "grasp":
                 if twin is not None:
@@ -159,11 +177,12 @@ class CheckContext:
                 if held is not None:
                     objects[held] = world_T_tcp @ tcp_T_obj
                 held, holding = None, False
-        if twin is not None:
-            objects.update({n: T for n, T in twin[len(self.tl.gripper_actions)].items() if n != held})
+        end = twin[len(self.tl.gripper_actions)] if twin is not None else None
+        if end is not None:
+            objects.update({n: T for n, T in end.items() if n != held})
         phases.append(GraspPhase(start, self.tl.num_rows - 1, held,
                                  self._payload(by_name.get(held) if held else None) if holding else 0.0,
-                                 {n: T for n, T in objects.items() if n != held}))
+                                 {n: T for n, T in objects.items() if n != held}, moved(end, held)))
         return [p for p in phases if p.last_row >= p.first_row]
 
     def _twin_object_poses(self) -> list[dict[str, Array]] | None:
