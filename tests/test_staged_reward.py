@@ -54,11 +54,12 @@ def test_hand_body_touching_an_object_is_penalised() -> None:
     assert reward(tower, far) == pytest.approx(reward(tower, far, cfg=off))
 
 
-def test_objects_moving_outside_the_fingers_are_penalised() -> None:
-    """Block 1 moving sideways at 0.4 m/s, 5 cm from the TCP: pushed over the table or thrown
-    through the air, that costs ``push_weight * (0.4 - push_speed)``; slower than
-    ``push_speed``, or carried between the fingers, it costs nothing."""
+def test_sliding_an_object_over_the_table_is_penalised() -> None:
+    """Block 1 moving at 0.4 m/s, the TCP 5 cm behind it: on the table (pushed) that costs
+    ``push_weight * (0.4 - push_speed)``; carried 8 cm up, slower than ``push_speed``, or between
+    the fingers it costs nothing."""
     cfg = StagedRewardConfig()
+    low = 1.0 / (1.0 + np.exp(-cfg.push_height / cfg.gate_width))  # resting: sigmoid(2) = 0.88
     moving = np.array([[0.0, 0.0, 0.0], [0.4, 0.0, 0.0]])
 
     def cost(z1: float, tcp: list[float], v: np.ndarray | None = moving,
@@ -71,10 +72,8 @@ def test_objects_moving_outside_the_fingers_are_penalised() -> None:
 
     behind = [0.35, 0.15, 0.03]
     # 5 cm from the TCP the "between the fingers" gate is sigmoid(-6) = 0.25 %: rel 5e-3
-    expected = cfg.push_weight * (0.4 - cfg.push_speed)
-    assert cost(0.025, behind) == pytest.approx(expected, rel=5e-3)  # pushed
-    assert cost(0.105, [0.35, 0.15, 0.11]) == pytest.approx(expected, rel=5e-3)  # thrown
-    assert cost(0.105, [0.4, 0.15, 0.105]) < 0.02 * expected  # carried
+    assert cost(0.025, behind) == pytest.approx(cfg.push_weight * (0.4 - cfg.push_speed) * low, rel=5e-3)
+    assert cost(0.105, [0.35, 0.15, 0.11]) == pytest.approx(0.0, abs=1e-5)  # carried high
     # between the fingers: the gate is sigmoid(4) = 98 %, so under 2 % of the pushed cost remains
     assert cost(0.025, [0.4, 0.15, 0.025]) < 0.02 * cost(0.025, behind)
     assert cost(0.025, behind, v=None) == 0.0  # no velocities: no push term

@@ -24,15 +24,15 @@ For objects j = 0 .. n-1 with smooth gates ``g_j = prod_{i<j} sigmoid((r - d_i) 
   FR3 where replay and the validator reject such contact: ``overlap_j`` is the smallest per-axis
   overlap of object j's box (grown by ``hand_clearance``) with the hand's collision box, zero when
   they are apart.
-* ``- k * sum_j max(0, |v_xy_j| - v_0) * (1 - near_j)`` with
-  ``near_j = sigmoid((r_h - |p_j - p_tcp|) / w)``: an object must not move sideways faster than
-  ``v_0`` unless it is between the fingers (within ``r_h`` of the TCP): it is to be grasped,
-  carried and set down, not pushed, flicked or thrown (released while the hand still moves, so
-  that it flies onto the tower). The dead band ``v_0`` leaves the small nudges of an approach
-  or a closing grasp unpunished, so the planner still dares to go near an object. None of these
-  survive the FR3's retiming (the arm moves at other speeds and stops at every gripper event,
-  so a release drops the object straight down): a pushed or thrown placement that succeeds in
-  the twin misses on the FR3 replay.
+* ``- k * sum_j max(0, |v_xy_j| - v_0) * low_j * (1 - near_j)`` with
+  ``low_j = sigmoid((s + h_push - z_j) / w)`` and ``near_j = sigmoid((r_h - |p_j - p_tcp|) / w)``:
+  an object must not slide over the table (``s`` its half size, so ``z_j = s`` when it rests
+  there) faster than ``v_0`` unless it is between the fingers (within ``r_h`` of the TCP): it is
+  to be grasped and carried, not pushed or flicked. The dead band ``v_0`` leaves the small
+  nudges of an approach or a closing grasp unpunished, so the planner still dares to go near
+  an object. Pushing survives neither the FR3's retiming (the arm moves at other speeds and stops
+  at every gripper event) nor the pads' other contact, so a pushed placement that succeeds in the
+  twin misses on the FR3 replay.
 """
 
 from __future__ import annotations
@@ -68,8 +68,10 @@ class StagedRewardConfig:
         hand_half_extents: [m] half sizes of that box along world x, y, z (hand yaw 0).
         hand_clearance: [m] distance the hand should keep from the objects.
         object_half_size: [m] half edge of the objects (the tasks' 5 cm blocks).
-        push_weight: k [s/m], weight of the horizontal speed of an object that is not between
-            the fingers (0 switches the term off).
+        push_weight: k [s/m], weight of an object's horizontal speed while it rests low on the
+            table (0 switches the term off).
+        push_height: h_push [m], height above resting on the table below which a moving object
+            counts as pushed rather than carried.
         held_radius: r_h [m], distance of an object's centre from the TCP within which it is
             between the fingers (being grasped or held), so its motion is no push.
         push_speed: v_0 [m/s], horizontal speed below which a sliding object costs nothing.
@@ -92,6 +94,7 @@ class StagedRewardConfig:
     hand_clearance: float = 0.005
     object_half_size: float = 0.025
     push_weight: float = 6.0
+    push_height: float = 0.01
     held_radius: float = 0.02
     push_speed: float = 0.1
     obstacle_weight: float = 20.0
@@ -103,7 +106,7 @@ class StagedRewardConfig:
             if not (np.isfinite(v) and v > 0):
                 raise ConfigError(f"StagedRewardConfig.{name} must be > 0, got {v!r}")
         for name in ("clearance", "clearance_weight", "open_weight", "hand_weight", "hand_clearance",
-                     "object_half_size", "push_weight", "held_radius", "push_speed",
+                     "object_half_size", "push_weight", "push_height", "held_radius", "push_speed",
                      "obstacle_weight", "obstacle_clearance"):
             v = getattr(self, name)
             if not (np.isfinite(v) and v >= 0):
@@ -167,9 +170,10 @@ def staged_reward(
         total = total - cfg.hand_weight * np.sum(overlap, axis=-1)
     if cfg.push_weight > 0.0 and objects_linvel is not None:
         v = np.asarray(objects_linvel, dtype=np.float64)
+        low = _sigmoid((cfg.object_half_size + cfg.push_height - p[..., 2]) / cfg.gate_width)
         held = _sigmoid((cfg.held_radius - reach) / cfg.gate_width)  # between the fingers
         fast = np.maximum(0.0, np.linalg.norm(v[..., :2], axis=-1) - cfg.push_speed)
-        slide = fast * (1.0 - held)  # (..., n)
+        slide = fast * low * (1.0 - held)  # (..., n)
         total = total - cfg.push_weight * np.sum(slide, axis=-1)
     if cfg.obstacle_weight > 0.0 and obstacles is not None and len(obstacles):
         boxes = np.asarray(obstacles, dtype=np.float64).reshape(-1, 6)
