@@ -1,0 +1,74 @@
+"""Render one picture per task for docs/results.md: the FR3 replay's last frame of one episode of
+the pipeline sweep (``docs/experiments/pipeline_all_tasks.toml``).
+
+For each task it takes the first seed whose FR3 replay succeeded, else the first seed that was
+replayed at all, replays that episode's exported trajectory on the FR3 and renders its first and
+last frames side by side from the scene's ``overview`` camera, with the goal markers shown.
+
+Usage: python scripts/results_pictures.py docs/results/pipeline_all_tasks.csv docs/results/pictures
+"""
+
+from __future__ import annotations
+
+import csv
+import os
+import sys
+from pathlib import Path
+
+os.environ.setdefault("MUJOCO_GL", "egl")  # offscreen, before MuJoCo loads
+
+import mujoco
+import numpy as np
+
+from franka_icem.replay import replay_file
+from franka_icem.twin.render import write_png
+
+
+def pick(rows: list[dict[str, str]]) -> dict[str, str] | None:
+    replayed = [r for r in rows if r["status"] == "ok" and r["fr3_success"] in ("true", "false")]
+    for r in sorted(replayed, key=lambda r: int(r["seed"])):
+        if r["fr3_success"] == "true":
+            return r
+    return min(replayed, key=lambda r: int(r["seed"])) if replayed else None
+
+
+def render(row: dict[str, str], out: Path) -> str:
+    folder = Path(row["artifacts"])
+    trajectory = next(folder.glob("*.csv"))
+    plan = next(folder.glob("*.plan.json"))
+    report, scene = replay_file(trajectory, plan=plan)
+    rec = report.recording
+    assert rec is not None
+    m = scene.model
+    data = scene.new_data()
+    data.mocap_pos[scene.goal_mocap] = rec.goals[: len(scene.goal_mocap)]
+    renderer = mujoco.Renderer(m, height=368, width=480)
+    images = []
+    try:
+        for r in (0, rec.num_rows - 1):
+            data.qpos[:] = rec.qpos[r]
+            mujoco.mj_forward(m, data)
+            renderer.update_scene(data, camera="overview")
+            images.append(np.asarray(renderer.render(), dtype=np.uint8))
+    finally:
+        renderer.close()
+    write_png(np.concatenate(images, axis=1), out)
+    errors = ", ".join(f"{1e3 * e:.0f} mm" for e in report.object_errors)
+    verdict = "succeeded" if report.passed else "failed: " + "; ".join(report.reasons[:1])
+    return f"seed {row['seed']}, FR3 replay {verdict} (object errors {errors or '-'})"
+
+
+def main(results: str, out_dir: str) -> None:
+    rows = list(csv.DictReader(open(results, newline="")))
+    out = Path(out_dir)
+    out.mkdir(parents=True, exist_ok=True)
+    for task in dict.fromkeys(r["task"] for r in rows):
+        row = pick([r for r in rows if r["task"] == task])
+        if row is None:
+            print(f"{task}: no replayed episode")
+            continue
+        print(f"{task}: {render(row, out / f'{task}.png')}")
+
+
+if __name__ == "__main__":
+    main(*sys.argv[1:3])
