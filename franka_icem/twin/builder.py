@@ -52,6 +52,11 @@ CONTACT_STATIC = (1, 0)
 CONTACT_HAND = (2, 1)
 CONTACT_OBJECT = (4, 7)
 CONTACT_HAND_ONLY = (8, 2)
+GHOST_TIMECONST = 0.004
+"""Contact time constant [s] of the grown copies: twice the twin's 2 ms step, the stiffest stable
+setting, so a fast descent does not sink the fingers through the clearance (with MuJoCo's default
+0.02 s an impact at full speed came within 0.4 mm of the board; with this, 4.3 mm short of a 7 mm
+copy)."""
 CLEARANCE_PREFIX = "clearance_"
 """Name prefix of the twin's grown, hand-only copies of the shelf geometry."""
 
@@ -333,7 +338,8 @@ def _add_hand_clearance(spec: mujoco.MjSpec, clearance: float) -> None:
             name=CLEARANCE_PREFIX + geom.name, type=_BOX, pos=list(geom.pos), quat=list(geom.quat),
             size=[float(h) + clearance for h in geom.size[:3]], group=3,
             rgba=[1.0, 0.3, 0.2, 0.0], contype=CONTACT_HAND_ONLY[0],
-            conaffinity=CONTACT_HAND_ONLY[1], friction=list(geom.friction))
+            conaffinity=CONTACT_HAND_ONLY[1], friction=list(geom.friction),
+            solref=[GHOST_TIMECONST, 1.0])
         ghost.mass = 0.0
 
 

@@ -103,7 +103,7 @@ class PhysicsConfig:
     finger_damping: float = 2.0
     gripper_mode: str = "binary"
     gripper_gain: float = 4.0
-    hand_clearance: float = 0.007
+    hand_clearance: float = 0.009
 
     @property
     def control_dt(self) -> float:
@@ -537,7 +537,7 @@ def _read_physics(t: _Table | None) -> PhysicsConfig:
         finger_damping=t.number("finger_damping", 2.0, lo=0.0, hi=1e4, unit="N s/m"),
         gripper_mode=t.string("gripper_mode", ("binary", "proportional"), "binary"),
         gripper_gain=t.number("gripper_gain", 4.0, lo=0.0, hi=100.0, lo_open=True),
-        hand_clearance=t.number("hand_clearance", 0.007, lo=0.0, hi=0.05, unit="m"),
+        hand_clearance=t.number("hand_clearance", 0.009, lo=0.0, hi=0.05, unit="m"),
     )
     t.finish()
     return cfg
