@@ -3,7 +3,8 @@ the pipeline sweep (``docs/experiments/pipeline_all_tasks.toml``).
 
 For each task it takes the first seed whose FR3 replay succeeded, else the first seed that was
 replayed at all, replays that episode's exported trajectory on the FR3 and renders its first and
-last frames side by side from the scene's ``overview`` camera, with the goal markers shown.
+last frames side by side from the scene's ``overview`` camera, with the goal markers shown. A
+task with no replayed episode gets the twin's execution of its first successful plan instead.
 
 Usage: python scripts/results_pictures.py docs/results/pipeline_all_tasks.csv docs/results/pictures
 """
@@ -58,16 +59,49 @@ def render(row: dict[str, str], out: Path) -> str:
     return f"seed {row['seed']}, FR3 replay {verdict} (object errors {errors or '-'})"
 
 
+def render_twin(row: dict[str, str], out: Path) -> str:
+    from franka_icem.cartesian_plan import load_plan
+    from franka_icem.twin.config import default_twin
+    from franka_icem.twin.env import TwinEnv
+
+    plan = load_plan(next(Path(row["artifacts"]).glob("*.plan.json")))
+    env = TwinEnv(default_twin(plan.task), plan.task)
+    env.reset(int(plan.metadata["seed"]))
+    m, d = env.model, env.data
+    n_obj = 0 if plan.objects is None else plan.objects.shape[1]
+    obj_adr = [m.joint(f"object{i}_joint").qposadr[0] for i in range(n_obj)]
+    renderer = mujoco.Renderer(m, height=368, width=480)
+    images = []
+    try:  # the recorded twin states (the twin may have changed since the plan was made)
+        for k in (0, plan.num_steps):
+            d.qpos[env.slide_qpos_idx] = plan.tcp[k]
+            d.qpos[env.finger_qpos_idx] = 0.5 * plan.gripper_width[k]
+            if plan.objects is not None:
+                for i, adr in enumerate(obj_adr):
+                    d.qpos[adr:adr + 7] = plan.objects[k, i]
+            mujoco.mj_forward(m, d)
+            renderer.update_scene(d, camera="overview")
+            images.append(np.asarray(renderer.render(), dtype=np.uint8))
+    finally:
+        renderer.close()
+    write_png(np.concatenate(images, axis=1), out)
+    return f"seed {row['seed']}, the twin's execution (no FR3 replay: {row['export_error'][:80]})"
+
+
 def main(results: str, out_dir: str) -> None:
     rows = list(csv.DictReader(open(results, newline="")))
     out = Path(out_dir)
     out.mkdir(parents=True, exist_ok=True)
     for task in dict.fromkeys(r["task"] for r in rows):
         row = pick([r for r in rows if r["task"] == task])
-        if row is None:
-            print(f"{task}: no replayed episode")
+        if row is not None:
+            print(f"{task}: {render(row, out / f'{task}.png')}")
             continue
-        print(f"{task}: {render(row, out / f'{task}.png')}")
+        planned = [r for r in rows if r["task"] == task and r["success"] == "true"]
+        if planned:
+            print(f"{task}: {render_twin(min(planned, key=lambda r: int(r['seed'])), out / f'{task}.png')}")
+        else:
+            print(f"{task}: no successful episode")
 
 
 if __name__ == "__main__":
