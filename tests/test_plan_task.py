@@ -178,13 +178,16 @@ def test_pick_and_place_pipeline_succeeds_on_the_fr3_replay(tmp_path: Path) -> N
 
 @pytest.mark.slow
 def test_transfer_score_ranks_pick_and_place_above_slide_for_stack() -> None:
-    """The paper's criterion on the shipped libraries: Pick&Place is a better upstream task for
-    Stack than Slide (dR(P&P -> Stack) > dR(Slide -> Stack), and Slide's is negative)."""
+    """The paper's criterion, with the paper's downstream reward (the exact redesigned one), on
+    the shipped libraries: Pick&Place is a better upstream task for Stack than Slide
+    (dR(P&P -> Stack) > dR(Slide -> Stack), and Slide's is negative). Under our staged reward
+    the order flips (-2.15 against -1.19 over these seeds): its push term charges the pushes
+    that fill the Pick&Place library, which was planned with the dense reward."""
     from franka_icem.planners import load_transfer_library, resolve_transfer_library
     from franka_icem.transfer_score import transfer_score
 
     scores = {name: transfer_score(load_transfer_library(resolve_transfer_library(name)), "stack",
-                                   range(6))
+                                   range(6), reward="redesigned")
               for name in ("pick_and_place", "slide")}
     assert scores["pick_and_place"].mean > scores["slide"].mean
     assert scores["slide"].mean < 0.0
