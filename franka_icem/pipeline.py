@@ -125,7 +125,7 @@ class PipelineResult:
     @property
     def passed(self) -> bool:
         """Every stage succeeded."""
-        return self.twin_success and self.validated and self.fr3_success
+        return self.failed_stage is None
 
 
 def run_pipeline(

@@ -185,14 +185,18 @@ def _near_limits(q: Array, lo: Array, hi: Array, margin: float = 0.02) -> str:
     return ("; at its joint limit: " + ", ".join(near)) if near else ""
 
 
+_HELD_BACK_SLACK = 2e-3
+"""[m] beyond its margin, the arm still counts as held back by the obstacle constraint."""
+
+
 def _held_back(backend: IKBackend, q: Array, config: IKConfig) -> bool:
     """The obstacle constraint is active at ``q`` (the arm within 2 mm of its margin)."""
-    return backend.obstacle_distance(q)[0] <= config.collision_margin + 2e-3
+    return backend.obstacle_distance(q)[0] <= config.collision_margin + _HELD_BACK_SLACK
 
 
 def _near_obstacle(backend: IKBackend, q: Array, config: IKConfig) -> str:
     dist, pair = backend.obstacle_distance(q)
-    if dist <= config.collision_margin + 2e-3:
+    if dist <= config.collision_margin + _HELD_BACK_SLACK:
         return f"; held back by the obstacle constraint ({pair} {dist * 1e3:.1f} mm apart)"
     return ""
 
