@@ -184,6 +184,7 @@ def twin_workspace(cfg: TwinConfig) -> dict[str, Any]:
         "control_dt": cfg.physics.control_dt,
         "gripper_mode": cfg.physics.gripper_mode,
         "gripper_gain": cfg.physics.gripper_gain,
+        "gripper_blocking": cfg.physics.gripper_blocking,
         "bounds_low": list(cfg.gripper.bounds_low),
         "bounds_high": list(cfg.gripper.bounds_high),
     }
@@ -193,8 +194,8 @@ def make_twin_problem(env: TwinEnv, task: Task, episode: Episode, reward: str) -
     """The planner's view of a twin episode: model, action mapping and batched reward."""
     task._check_kind(reward)
 
-    def action_to_ctrl(qpos: Array, qvel: Array, action: Array) -> Array:
-        return env.action_to_ctrl(qpos, action)
+    def action_to_ctrl(qpos: Array, qvel: Array, ctrl: Array, action: Array) -> Array:
+        return env.action_to_ctrl(qpos, qvel, ctrl, action)
 
     def reward_fn(qpos: Array, qvel: Array, actions: Array) -> Array:
         return task.reward(env.decode(qpos, qvel), episode, reward)

@@ -81,6 +81,27 @@ def test_sliding_an_object_over_the_table_is_penalised() -> None:
     assert cost(0.025, behind, c=StagedRewardConfig(push_weight=0.0)) == 0.0
 
 
+def test_dropping_an_object_is_penalised_setting_it_down_is_not() -> None:
+    cfg = StagedRewardConfig()
+    objects = np.array([[0.5, 0.0, 0.025], [0.5, 0.0, 0.09]])
+    tcp = np.array([0.5, 0.0, 0.09])
+    fall = np.array([[0.0, 0.0, 0.0], [0.0, 0.0, -0.6]])  # block 1 falls at 0.6 m/s
+
+    def cost(width: float, v: np.ndarray | None = fall, c: StagedRewardConfig = cfg) -> float:
+        still = staged_reward(objects, tcp, np.array(width), GOALS, c, objects_linvel=np.zeros((2, 3)))
+        moving = staged_reward(objects, tcp, np.array(width), GOALS, c, objects_linvel=v)
+        return float(still - moving)
+
+    # released (fingers wide open) while falling: q * (0.6 - 0.2), less the gate's 5 % leak
+    assert cost(0.08) == pytest.approx(cfg.drop_weight * (0.6 - cfg.drop_speed), rel=0.05)
+    # gripped (the twin's fingers hold a 5 cm block at 47 mm) and lowered fast: under 5 % of it
+    assert cost(0.047) < 0.05 * cost(0.08)
+    # settling at 0.1 m/s after a release from rest on the support: inside the dead band
+    assert cost(0.08, v=fall / 6.0) == 0.0
+    assert cost(0.08, v=None) == 0.0
+    assert cost(0.08, c=StagedRewardConfig(drop_weight=0.0)) == 0.0
+
+
 def test_objects_keep_clear_of_the_shelf_boards() -> None:
     """A board 9 x 20 cm, top at z = 0.2 m: a block resting on it costs nothing; one scraping
     its front edge (1 cm below the top, 1 cm in) costs ``obstacle_weight`` times the overlap."""

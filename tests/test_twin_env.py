@@ -29,40 +29,93 @@ def test_attributes(env: TwinEnv) -> None:
 
 def test_action_to_ctrl_fetch_convention(env: TwinEnv) -> None:
     env.reset(0)
-    q = env.data.qpos.copy()
+    q, v, c0 = env.data.qpos.copy(), env.data.qvel.copy(), env.data.ctrl.copy()
     tcp = env.tcp
-    ctrl = env.action_to_ctrl(q, np.array([1.0, -0.5, 0.2, 0.05]))
+
+    def a2c(action: list[float], qpos: np.ndarray = q, ctrl: np.ndarray = c0) -> np.ndarray:
+        return env.action_to_ctrl(qpos, v, ctrl, np.array(action))
+
+    ctrl = a2c([1.0, -0.5, 0.2, 0.05])
     assert_allclose(ctrl[env.slide_ctrl_idx], tcp + 0.05 * np.array([1.0, -0.5, 0.2]), atol=1e-15)
     assert env.gripper_binary  # default: any a[3] > 0 opens fully, as the FR3 export does
     assert ctrl[env.gripper_ctrl_idx] == 0.08
-    assert env.action_to_ctrl(q, np.array([0, 0, 0, 1e-6]))[env.gripper_ctrl_idx] == 0.08
+    assert a2c([0, 0, 0, 1e-6])[env.gripper_ctrl_idx] == 0.08
     for a3 in (0.0, -0.3, -1.0):  # any a[3] <= 0 closes fully
-        assert env.action_to_ctrl(q, np.array([0, 0, 0, a3]))[env.gripper_ctrl_idx] == 0.0
-    assert env.action_to_ctrl(q, np.array([0, 0, 0, 5.0]))[env.gripper_ctrl_idx] == 0.08
+        assert a2c([0, 0, 0, a3])[env.gripper_ctrl_idx] == 0.0
+    assert a2c([0, 0, 0, 5.0])[env.gripper_ctrl_idx] == 0.08
     # proportional mode: 0.08 * clip(gain * a[3], 0, 1)
     cfg = default_twin("push")
     prop = TwinEnv(dataclasses.replace(cfg, physics=dataclasses.replace(
         cfg.physics, gripper_mode="proportional", gripper_gain=4.0)))
     prop.reset(0)
-    assert_allclose(prop.action_to_ctrl(prop.data.qpos, np.array([0, 0, 0, 0.05]))[prop.gripper_ctrl_idx],
+    d = prop.data
+    assert_allclose(prop.action_to_ctrl(d.qpos, d.qvel, d.ctrl, np.array([0, 0, 0, 0.05]))[prop.gripper_ctrl_idx],
                     0.016, atol=1e-15)
     # targets are clipped to the workspace, actions to [-1, 1]
     q_edge = q.copy()
     q_edge[env.slide_qpos_idx] = env.bounds_high - 0.01
-    c = env.action_to_ctrl(q_edge, np.array([3.0, 3.0, 3.0, 0.0]))
+    c = a2c([3.0, 3.0, 3.0, 1.0], qpos=q_edge)
     assert_allclose(c[env.slide_ctrl_idx], env.bounds_high, atol=0)
+
+
+def test_blocking_hand_holds_the_arm_while_the_fingers_move(env: TwinEnv) -> None:
+    env.reset(0)
+    assert env.gripper_blocking  # default in binary mode
+    d = env.data
+    up = np.array([0.0, 0.0, 1.0, 1.0])
+    # the command changes (open -> close): a[:3] is ignored, the targets hold the current TCP
+    close = np.array([0.0, 0.0, 1.0, -1.0])
+    ctrl = env.action_to_ctrl(d.qpos, d.qvel, d.ctrl, close)
+    assert_allclose(ctrl[env.slide_ctrl_idx], env.tcp, atol=0)
+    # the same command as before moves the arm
+    assert_allclose(env.action_to_ctrl(d.qpos, d.qvel, d.ctrl, up)[env.slide_ctrl_idx],
+                    env.tcp + [0, 0, 0.05], atol=1e-15)
+    # stepping: the TCP stays put until the fingers have closed, then rises
+    start = env.tcp
+    held = 0
+    for _ in range(10):
+        before = env.tcp
+        env.step(close)
+        if np.linalg.norm(env.tcp - before) < 1e-3:
+            held += 1
+        else:
+            break
+    assert 2 <= held <= 8, held  # the fingers take a few 40 ms steps to close
+    assert env.finger_width < 0.005  # closed on nothing
+    assert np.linalg.norm(env.tcp[:2] - start[:2]) < 1e-3 and env.tcp[2] > start[2] + 0.01
+    # opening blocks the same way: the rising arm coasts to rest (a few mm), not 3 x 29 mm
+    before = env.tcp
+    for _ in range(3):
+        env.step(up)
+    assert np.linalg.norm(env.tcp - before) < 5e-3
+    # switched off: the arm moves on the step the command changes
+    cfg = default_twin("stack")
+    free = TwinEnv(dataclasses.replace(cfg, physics=dataclasses.replace(cfg.physics, gripper_blocking=False)))
+    free.reset(0)
+    assert not free.gripper_blocking
+    z = free.tcp[2]
+    free.step(close)
+    assert free.tcp[2] > z + 0.01
 
 
 def test_action_to_ctrl_vectorised(env: TwinEnv) -> None:
     rng = np.random.default_rng(0)
+    env.reset(0)
     q = np.tile(env.data.qpos, (6, 5, 1))
     q[..., env.slide_qpos_idx] += rng.uniform(-0.05, 0.05, size=(6, 5, 3))
+    v = np.tile(env.data.qvel, (6, 5, 1))
+    v[..., env.finger_dof_idx] = rng.uniform(-0.02, 0.02, size=(6, 5, 2))  # some still moving
+    c = np.tile(env.data.ctrl, (6, 5, 1))
     a = rng.uniform(-1.2, 1.2, size=(6, 5, 4))
-    batch = env.action_to_ctrl(q, a)
+    batch = env.action_to_ctrl(q, v, c, a)
     assert batch.shape == (6, 5, env.nu)
+    blocked = 0
     for i in range(6):
         for j in range(5):
-            assert_allclose(batch[i, j], env.action_to_ctrl(q[i, j], a[i, j]), atol=0)
+            one = env.action_to_ctrl(q[i, j], v[i, j], c[i, j], a[i, j])
+            assert_allclose(batch[i, j], one, atol=0)
+            blocked += bool(np.all(one[env.slide_ctrl_idx] == q[i, j, env.slide_qpos_idx]))
+    assert 0 < blocked < 30
 
 
 def test_decode_matches_data_and_is_vectorised(env: TwinEnv) -> None:

@@ -35,7 +35,7 @@ def make_model() -> mujoco.MjModel:
     return mujoco.MjModel.from_xml_string(XML)
 
 
-def action_to_ctrl(qpos: np.ndarray, qvel: np.ndarray, action: np.ndarray) -> np.ndarray:
+def action_to_ctrl(qpos: np.ndarray, qvel: np.ndarray, ctrl: np.ndarray, action: np.ndarray) -> np.ndarray:
     return np.clip(qpos[:, :3] + 0.05 * action, -0.5, 0.5)
 
 
@@ -70,7 +70,8 @@ class ToySystem:
         return state
 
     def step(self, action: np.ndarray) -> None:
-        self.data.ctrl[:] = action_to_ctrl(self.data.qpos[None], self.data.qvel[None], action[None])[0]
+        self.data.ctrl[:] = action_to_ctrl(self.data.qpos[None], self.data.qvel[None], self.data.ctrl[None],
+                                           action[None])[0]
         mujoco.mj_step(self.model, self.data, nstep=20)
 
     def position(self) -> np.ndarray:

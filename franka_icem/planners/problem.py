@@ -19,9 +19,10 @@ __all__ = ["ActionToCtrl", "RewardFn", "RolloutProblem"]
 
 Array = NDArray[np.float64]
 
-ActionToCtrl = Callable[[Array, Array, Array], Array]
-"""``(qpos (n, nq), qvel (n, nv), action (n, d)) -> ctrl (n, nu)``, evaluated before every
-control step from the current state of each of the n simulations."""
+ActionToCtrl = Callable[[Array, Array, Array, Array], Array]
+"""``(qpos (n, nq), qvel (n, nv), ctrl (n, nu), action (n, d)) -> ctrl (n, nu)``, evaluated before
+every control step from the current state of each of the n simulations (``ctrl``: the controls
+applied during the previous step, part of that state)."""
 
 RewardFn = Callable[[Array, Array, Array], Array]
 """``(qpos (n, h, nq), qvel (n, h, nv), actions (n, h, d)) -> reward (n, h)``: the reward of each

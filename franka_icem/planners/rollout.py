@@ -94,7 +94,7 @@ class BatchRollout:
         substeps = self.problem.substeps
         try:
             for t in range(h):
-                self._ctrl[:n] = a2c(self._qpos[:n], self._qvel[:n], actions[:, t])
+                self._ctrl[:n] = a2c(self._qpos[:n], self._qvel[:n], self._ctrl[:n], actions[:, t])
                 self.batch.step(ids, nstep=substeps)
                 qpos[:, t] = self._qpos[:n]
                 qvel[:, t] = self._qvel[:n]

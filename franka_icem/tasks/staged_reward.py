@@ -33,6 +33,13 @@ For objects j = 0 .. n-1 with smooth gates ``g_j = prod_{i<j} sigmoid((r - d_i) 
   an object. Pushing survives neither the FR3's retiming (the arm moves at other speeds and stops
   at every gripper event) nor the pads' other contact, so a pushed placement that succeeds in the
   twin misses on the FR3 replay.
+* ``- q * sum_j max(0, -v_z_j - v_d) * (1 - grip_j)`` with ``grip_j = near_j *
+  sigmoid((2 s + m_g - width) / w)``: an object the fingers do not grip must not fall faster than
+  ``v_d``. It is to be set down on its support and then released, not dropped from above the
+  tower: a block dropped from 2-3 cm lands wherever the release kicks it, which the twin's
+  fingers and the FR3's hand do differently (stack seeds 0 and 2 landed on the tower in the twin
+  and fell off it on the FR3 replay). The dead band ``v_d`` (0.2 m/s, a 2 mm fall) leaves
+  releasing a block that rests on its support unpunished.
 """
 
 from __future__ import annotations
@@ -78,6 +85,11 @@ class StagedRewardConfig:
         obstacle_weight: b [1/m], weight of an object's overlap with the static boxes (0
             switches the term off).
         obstacle_clearance: [m] horizontal distance objects should keep from those boxes.
+        drop_weight: q [s/m], weight of the downward speed of an object the fingers do not grip
+            (0 switches the term off).
+        drop_speed: v_d [m/s], downward speed below which a released object costs nothing.
+        grip_margin: m_g [m], the fingers grip an object between them while open less than its
+            width plus this.
     """
 
     place_radius: float = 0.02
@@ -99,6 +111,9 @@ class StagedRewardConfig:
     push_speed: float = 0.1
     obstacle_weight: float = 20.0
     obstacle_clearance: float = 0.01
+    drop_weight: float = 4.0
+    drop_speed: float = 0.2
+    grip_margin: float = 0.015
 
     def __post_init__(self) -> None:
         for name in ("place_radius", "gate_width", "far_penalty", "clearance_radius", "max_width"):
@@ -107,7 +122,8 @@ class StagedRewardConfig:
                 raise ConfigError(f"StagedRewardConfig.{name} must be > 0, got {v!r}")
         for name in ("clearance", "clearance_weight", "open_weight", "hand_weight", "hand_clearance",
                      "object_half_size", "push_weight", "push_height", "held_radius", "push_speed",
-                     "obstacle_weight", "obstacle_clearance"):
+                     "obstacle_weight", "obstacle_clearance", "drop_weight", "drop_speed",
+                     "grip_margin"):
             v = getattr(self, name)
             if not (np.isfinite(v) and v >= 0):
                 raise ConfigError(f"StagedRewardConfig.{name} must be >= 0, got {v!r}")
@@ -134,8 +150,8 @@ def staged_reward(
         finger_width: (...,) [m] finger opening.
         goals: (n, 3) [m] goal centres.
         config: parameters.
-        objects_linvel: (..., n, 3) [m/s] object velocities, for the push term (None: no push
-            term).
+        objects_linvel: (..., n, 3) [m/s] object velocities, for the push and drop terms (None:
+            neither).
         obstacles: (m, 6) [m] static boxes objects keep clear of: centre (3) and half extents
             (3), axis-aligned (None: no obstacle term).
 
@@ -175,6 +191,13 @@ def staged_reward(
         fast = np.maximum(0.0, np.linalg.norm(v[..., :2], axis=-1) - cfg.push_speed)
         slide = fast * low * (1.0 - held)  # (..., n)
         total = total - cfg.push_weight * np.sum(slide, axis=-1)
+    if cfg.drop_weight > 0.0 and objects_linvel is not None:
+        v = np.asarray(objects_linvel, dtype=np.float64)
+        near = _sigmoid((cfg.held_radius - reach) / cfg.gate_width)
+        closed = _sigmoid((2.0 * cfg.object_half_size + cfg.grip_margin
+                           - np.asarray(finger_width)[..., None]) / cfg.gate_width)
+        falling = np.maximum(0.0, -v[..., 2] - cfg.drop_speed)
+        total = total - cfg.drop_weight * np.sum(falling * (1.0 - near * closed), axis=-1)
     if cfg.obstacle_weight > 0.0 and obstacles is not None and len(obstacles):
         boxes = np.asarray(obstacles, dtype=np.float64).reshape(-1, 6)
         grow = np.array([cfg.obstacle_clearance, cfg.obstacle_clearance, 0.0])

@@ -89,6 +89,16 @@ class PhysicsConfig:
             the planner keep the clearance the FR3's IK and validator keep from static geometry
             (5 mm), so a plan that threads the fingers past a board edge stays convertible.
             0 switches it off.
+        gripper_blocking: hand calls hold the arm, as libfranka's blocking Franka Hand calls
+            do (``binary`` mode only). On the control step where the gripper command changes,
+            and on every later step while a finger still moves faster than
+            ``gripper_settle_speed``, the slide targets are the current TCP, whatever ``a[:3]``
+            says. So the twin opens and closes its fingers at rest at the waypoint where the
+            command changed, which is where the FR3 export stops the arm for the hand call.
+            Without it the twin grasps on the fly (its TCP travels 26-129 mm while its fingers
+            close) and the FR3's grasp, made at rest at the command's waypoint, misses.
+        gripper_settle_speed: [m/s] finger joint speed below which a moving hand counts as
+            settled (``gripper_blocking``).
     """
 
     timestep: float = 0.002
@@ -104,6 +114,8 @@ class PhysicsConfig:
     gripper_mode: str = "binary"
     gripper_gain: float = 4.0
     hand_clearance: float = 0.009
+    gripper_blocking: bool = True
+    gripper_settle_speed: float = 0.01
 
     @property
     def control_dt(self) -> float:
@@ -423,6 +435,14 @@ class _Table:
             raise self.fail(key, value, valid)
         return float(value)
 
+    def boolean(self, key: str, default: bool) -> bool:
+        value = self.raw(key, required=False)
+        if value is None:
+            return default
+        if not isinstance(value, bool):
+            raise self.fail(key, value, "expected true or false")
+        return value
+
     def integer(self, key: str, default: int, lo: int, hi: int) -> int:
         value = self.raw(key, required=False)
         if value is None:
@@ -538,6 +558,9 @@ def _read_physics(t: _Table | None) -> PhysicsConfig:
         gripper_mode=t.string("gripper_mode", ("binary", "proportional"), "binary"),
         gripper_gain=t.number("gripper_gain", 4.0, lo=0.0, hi=100.0, lo_open=True),
         hand_clearance=t.number("hand_clearance", 0.009, lo=0.0, hi=0.05, unit="m"),
+        gripper_blocking=t.boolean("gripper_blocking", True),
+        gripper_settle_speed=t.number("gripper_settle_speed", 0.01, lo=0.0, hi=1.0, lo_open=True,
+                                      unit="m/s"),
     )
     t.finish()
     return cfg

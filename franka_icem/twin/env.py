@@ -7,11 +7,15 @@ Action (Fetch convention), 4-D in [-1, 1]:
 - ``a[3]``: gripper (``[physics] gripper_mode``). ``binary`` (default): ``a[3] > 0`` opens fully
   (0.08 m), ``a[3] <= 0`` closes (force-limited squeeze, 30 N), as the Franka Hand calls of the
   FR3 export do. ``proportional``: width target ``0.08 * clip(gripper_gain * a[3], 0, 1)`` [m].
+- Blocking hand (``[physics] gripper_blocking``, default on in ``binary`` mode): on the step
+  where the gripper command changes, and while a finger still moves, ``a[:3]`` is ignored and the
+  slide targets hold the current TCP, so fingers open and close with the arm at rest, as on the
+  FR3 (libfranka's hand calls block; the export stops the arm at the command's waypoint).
 
 One control step is ``substeps`` physics steps (default 20 x 2 ms = 25 Hz).
 
 The helpers :meth:`TwinEnv.action_to_ctrl` and :meth:`TwinEnv.decode` are pure numpy over any
-leading dimensions and use only index arrays into ``qpos`` / ``qvel``, so a planner that steps a
+leading dimensions and use only index arrays into ``qpos`` / ``qvel`` / ``ctrl``, so a planner that steps a
 population with ``mujoco.rollout`` or ``mujoco.batch`` can map actions and score states without
 any ``MjData``.
 """
@@ -89,6 +93,8 @@ class TwinEnv:
         self.max_width = HAND_MAX_WIDTH
         self.gripper_gain = cfg.physics.gripper_gain
         self.gripper_binary = cfg.physics.gripper_mode == "binary"
+        self.gripper_blocking = self.gripper_binary and cfg.physics.gripper_blocking
+        self.gripper_settle_speed = cfg.physics.gripper_settle_speed
         m = self.model
         self.slide_qpos_idx = np.array([m.joint(j).qposadr[0] for j in SLIDE_JOINTS])
         self.slide_dof_idx = np.array([m.joint(j).dofadr[0] for j in SLIDE_JOINTS])
@@ -186,7 +192,8 @@ class TwinEnv:
         a = np.asarray(action, dtype=np.float64)
         if a.shape != (4,) or not np.all(np.isfinite(a)):
             raise ConfigError(f"action must be 4 finite numbers, got {a!r}")
-        self.data.ctrl[:] = self.action_to_ctrl(self.data.qpos, a)
+        d = self.data
+        d.ctrl[:] = self.action_to_ctrl(d.qpos, d.qvel, d.ctrl, a)
         mujoco.mj_step(self.model, self.data, nstep=self.substeps)
         return self.state()
 
@@ -219,31 +226,43 @@ class TwinEnv:
         return float(np.sum(self.data.qpos[self.finger_qpos_idx]))
 
     # -- vectorised helpers ---------------------------------------------------------------------
-    def action_to_ctrl(self, qpos: Array, action: Array) -> Array:
+    def action_to_ctrl(self, qpos: Array, qvel: Array, ctrl: Array, action: Array) -> Array:
         """Map actions to actuator controls for many states at once (pure numpy).
 
         Args:
-            qpos: (..., nq) joint positions (only the slides are read).
+            qpos: (..., nq) joint positions (the slides are read).
+            qvel: (..., nv) joint velocities (the fingers are read, for the blocking hand).
+            ctrl: (..., nu) the controls of the previous step (its gripper command is read, for
+                the blocking hand); after :meth:`reset_to`, ``data.ctrl``.
             action: (..., 4) actions in [-1, 1] (clipped).
 
         Returns:
             (..., nu) controls: slide targets [m] = current TCP + ``action_scale * a[:3]`` clipped
             to the workspace; gripper width target [m]: ``max_width`` if ``a[3] > 0`` else 0
             (binary mode), or ``max_width * clip(gripper_gain * a[3], 0, 1)`` (proportional).
+            With the blocking hand, the slide targets are the current TCP where the gripper
+            command differs from ``ctrl``'s or a finger moves faster than
+            ``gripper_settle_speed``.
         """
         qpos = np.asarray(qpos, dtype=np.float64)
         a = np.clip(np.asarray(action, dtype=np.float64), -1.0, 1.0)
         lead = np.broadcast_shapes(qpos.shape[:-1], a.shape[:-1])
-        ctrl = np.zeros((*lead, self.nu))
+        out = np.zeros((*lead, self.nu))
         tcp = qpos[..., self.slide_qpos_idx]
-        ctrl[..., self.slide_ctrl_idx] = np.clip(tcp + self.action_scale * a[..., :3],
-                                                 self.bounds_low, self.bounds_high)
+        step = self.action_scale * a[..., :3]
         if self.gripper_binary:
-            ctrl[..., self.gripper_ctrl_idx] = np.where(a[..., 3] > 0.0, self.max_width, 0.0)
+            width = np.where(a[..., 3] > 0.0, self.max_width, 0.0)
         else:
-            ctrl[..., self.gripper_ctrl_idx] = self.max_width * np.clip(self.gripper_gain * a[..., 3],
-                                                                        0.0, 1.0)
-        return ctrl
+            width = self.max_width * np.clip(self.gripper_gain * a[..., 3], 0.0, 1.0)
+        if self.gripper_blocking:
+            qvel = np.asarray(qvel, dtype=np.float64)
+            previous = np.asarray(ctrl, dtype=np.float64)[..., self.gripper_ctrl_idx]
+            moving = np.max(np.abs(qvel[..., self.finger_dof_idx]), axis=-1) > self.gripper_settle_speed
+            blocked = (width != previous) | moving
+            step = np.where(blocked[..., None], 0.0, step)
+        out[..., self.slide_ctrl_idx] = np.clip(tcp + step, self.bounds_low, self.bounds_high)
+        out[..., self.gripper_ctrl_idx] = width
+        return out
 
     def decode(self, qpos: Array, qvel: Array) -> StateBatch:
         """Task-relevant state from qpos / qvel of any leading shape (index arrays only).
