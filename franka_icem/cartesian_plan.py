@@ -32,7 +32,9 @@ class CartesianPlan:
         tcp: (T + 1, 3) [m] TCP position in the FR3 base frame at the start and after each of the
             T control steps (what the twin's gripper reached, not the commanded target).
         gripper: (T,) [-] gripper command of each step in [-1, 1]; > 0 opens, <= 0 closes
-            (Fetch convention).
+            (Fetch convention). Planned in a twin with the blocking hand, it is the command the
+            twin applied (+1 or -1), which differs from ``actions[:, 3]`` where a command was
+            issued while the hand was busy and never reached it.
         gripper_width: (T + 1,) [m] finger opening measured in the twin, same instants as ``tcp``.
         actions: (T, 4) [-] the raw actions in [-1, 1]^4 (xyz motion, gripper).
         dt: control period [s] (0.04 s at 25 Hz).

@@ -219,6 +219,7 @@ class _TwinSystem:
         self.tcp: list[Array] = [env.tcp.copy()]
         self.width: list[float] = [env.finger_width]
         self.objects: list[Array] = [self._objects()]
+        self.applied: list[float] = []
 
     def _objects(self) -> Array:
         s = self.env.state()
@@ -229,6 +230,7 @@ class _TwinSystem:
 
     def step(self, action: Array) -> None:
         self.env.step(action)
+        self.applied.append(self.env.gripper_command)
         self.tcp.append(self.env.tcp.copy())
         self.width.append(self.env.finger_width)
         self.objects.append(self._objects())
@@ -328,7 +330,9 @@ def plan_task(
     }
     plan = CartesianPlan(
         tcp=np.asarray(system.tcp),
-        gripper=result.actions[:, 3],
+        # with the blocking hand, the command the twin applied (a command issued while the hand
+        # was busy never reached it): each change is one hand call, as the FR3 will make it
+        gripper=np.asarray(system.applied) if env.gripper_blocking else result.actions[:, 3],
         gripper_width=np.asarray(system.width),
         actions=result.actions,
         dt=env.control_dt,

@@ -183,6 +183,23 @@ def test_grasp_width_is_what_the_fingers_held_not_a_flicker_at_the_end() -> None
     assert events[0].action.width == pytest.approx(0.047)
 
 
+def test_an_empty_hand_that_flickers_inside_its_closed_interval_is_no_grasp() -> None:
+    """A stack plan (seed 0, attempt 3) closed the empty hand, flickered it open for one step,
+    closed it and then opened it: the fingers read 10, 1, 0.1, then 70 (the flicker), 9.5 mm.
+    The median over the interval was 9.5 mm, a "grasp" the FR3 failed (its fingers meet at 0);
+    only settled states count, so it is a move to 0."""
+    gripper = [1, -1, -1, -1, 1, -1, 1, 1, 1, 1]
+    base = _plan(gripper)
+    width = np.array(base.gripper_width)
+    width[:] = [0.08, 0.08, 0.0104, 0.001, 0.0001, 0.0696, 0.0095, 0.0704, 0.079, 0.08, 0.08]
+    plan = CartesianPlan(tcp=base.tcp, gripper=base.gripper, gripper_width=width,
+                         actions=base.actions, dt=0.04, task="t", success=True)
+    assert float(np.median(width[4:7])) > GripperConfig().epsilon_inner  # the old rule's grasp
+    _, events = gripper_events(plan, GripperConfig())
+    assert [(e.waypoint, e.close) for e in events] == [(1, True), (6, False)]
+    assert events[0].action.kind == "move" and events[0].action.width == 0.0
+
+
 # --- backends ----------------------------------------------------------------------------------
 
 

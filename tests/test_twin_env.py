@@ -88,6 +88,18 @@ def test_blocking_hand_holds_the_arm_while_the_fingers_move(env: TwinEnv) -> Non
     for _ in range(3):
         env.step(up)
     assert np.linalg.norm(env.tcp - before) < 5e-3
+    # a moving arm comes to rest before the new command reaches the fingers
+    for _ in range(4):
+        env.step(np.array([0.0, 0.0, -1.0, 1.0]))
+    assert np.linalg.norm(env.data.qvel[env.slide_dof_idx]) > 0.1
+    width = env.finger_width
+    ctrl = env.action_to_ctrl(d.qpos, d.qvel, d.ctrl, close)
+    assert ctrl[env.gripper_ctrl_idx] == 0.08 and np.all(ctrl[env.slide_ctrl_idx] == env.tcp)
+    env.step(close)
+    assert env.finger_width == pytest.approx(width, abs=1e-3)  # not started yet
+    for _ in range(3):
+        env.step(close)
+    assert env.finger_width < 0.02 and np.linalg.norm(env.data.qvel[env.slide_dof_idx]) < 0.01
     # switched off: the arm moves on the step the command changes
     cfg = default_twin("stack")
     free = TwinEnv(dataclasses.replace(cfg, physics=dataclasses.replace(cfg.physics, gripper_blocking=False)))
@@ -96,6 +108,25 @@ def test_blocking_hand_holds_the_arm_while_the_fingers_move(env: TwinEnv) -> Non
     z = free.tcp[2]
     free.step(close)
     assert free.tcp[2] > z + 0.01
+
+
+def test_a_hand_call_runs_to_completion(env: TwinEnv) -> None:
+    """A command issued while the fingers still move never reaches them (libfranka's hand
+    calls block): close, then 'open' at once, closes fully and only then opens."""
+    env.reset(0)
+    assert env.gripper_command == 1.0
+    env.step(np.array([0.0, 0.0, 0.0, -1.0]))  # at rest: the close starts
+    assert env.gripper_command == -1.0
+    widths = []
+    for _ in range(3):  # the fingers are moving: 'open' is ignored, the arm holds
+        env.step(np.array([0.0, 0.0, 1.0, 1.0]))
+        widths.append(env.finger_width)
+        if env.gripper_command == 1.0:
+            break
+    assert min(widths) < 0.001, widths  # closed all the way before the open started
+    for _ in range(4):
+        env.step(np.array([0.0, 0.0, 0.0, 1.0]))
+    assert env.gripper_command == 1.0 and env.finger_width > 0.07
 
 
 def test_action_to_ctrl_vectorised(env: TwinEnv) -> None:

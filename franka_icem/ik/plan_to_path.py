@@ -112,6 +112,21 @@ def _hand_action(close: bool, width_from: float, width: float, cfg: GripperConfi
                          duration=duration)
 
 
+def _held_width(width: Array, commands: NDArray[np.bool_], start: int, until: int, hold: int) -> float:
+    """The finger width the twin held over the closed interval ``[start, until)`` of commands.
+
+    The median of the widths of the states whose last ``hold`` commands all closed, so neither
+    the closing itself nor a flicker of the command inside the interval (the fingers spring
+    open and close again: 70 mm, then 10 mm) counts; an empty hand that flickers is still an
+    empty hand, not a 10 mm grasp. Without such a state, the median from ``hold`` steps after
+    ``start`` on.
+    """
+    settled = [s for s in range(start + hold, until + 1) if np.all(commands[s - hold:s])]
+    if settled:
+        return float(np.median(width[settled]))
+    return float(np.median(width[min(start + hold, until):until + 1]))
+
+
 def gripper_events(plan: CartesianPlan, cfg: GripperConfig) -> tuple[bool, list[GripperEvent]]:
     """The plan's gripper events.
 
@@ -120,9 +135,8 @@ def gripper_events(plan: CartesianPlan, cfg: GripperConfig) -> tuple[bool, list[
     holds for ``cfg.min_hold_steps`` steps within the plan is an event at the waypoint
     where it starts. A closing
     event grasps at the width the twin's fingers held over the closed interval once they had
-    closed (the median from ``min_hold_steps`` steps after the command on, so neither the
-    closing nor a flicker of the command at its end counts; a ``move`` to 0 when that is within
-    ``epsilon_inner`` of closed); an opening event moves to ``open_width``.
+    closed (see :func:`_held_width`; a ``move`` to 0 when that is within ``epsilon_inner`` of
+    closed); an opening event moves to ``open_width``.
 
     Returns:
         (initially closed, events in order).
@@ -146,8 +160,7 @@ def gripper_events(plan: CartesianPlan, cfg: GripperConfig) -> tuple[bool, list[
     current = float(width[0])
     for i, (wp, close) in enumerate(changes):
         until = changes[i + 1][0] if i + 1 < len(changes) else n
-        held = width[min(wp + cfg.min_hold_steps, until):until + 1]
-        target = float(np.median(held)) if close else cfg.open_width
+        target = _held_width(width, commands, wp, until, cfg.min_hold_steps) if close else cfg.open_width
         action = _hand_action(close, current, target, cfg)
         events.append(GripperEvent(waypoint=wp, close=close, width=action.width, action=action))
         current = action.width

@@ -73,7 +73,10 @@ class StagedRewardConfig:
         hand_weight: h [1/m], weight of the hand/object overlap (0 switches the term off).
         hand_offset: [m] centre of the hand's collision box above the TCP (TCP pointing down).
         hand_half_extents: [m] half sizes of that box along world x, y, z (hand yaw 0).
-        hand_clearance: [m] distance the hand should keep from the objects.
+        hand_clearance: [m] distance the hand should keep from the objects: 8 mm, 3 mm more
+            than the validator's 5 mm, because the hand box only approximates the FR3 hand's
+            collision geometry (with 5 mm, shelf1 plans failed validation with the hand 4.1-4.9
+            mm from the block just placed, and a stack replay brushed a block with the hand).
         object_half_size: [m] half edge of the objects (the tasks' 5 cm blocks).
         push_weight: k [s/m], weight of an object's horizontal speed while it rests low on the
             table (0 switches the term off).
@@ -103,7 +106,7 @@ class StagedRewardConfig:
     hand_weight: float = 20.0
     hand_offset: float = 0.0834
     hand_half_extents: tuple[float, float, float] = (0.033, 0.1035, 0.047)
-    hand_clearance: float = 0.005
+    hand_clearance: float = 0.008
     object_half_size: float = 0.025
     push_weight: float = 6.0
     push_height: float = 0.01

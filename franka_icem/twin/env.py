@@ -7,10 +7,12 @@ Action (Fetch convention), 4-D in [-1, 1]:
 - ``a[3]``: gripper (``[physics] gripper_mode``). ``binary`` (default): ``a[3] > 0`` opens fully
   (0.08 m), ``a[3] <= 0`` closes (force-limited squeeze, 30 N), as the Franka Hand calls of the
   FR3 export do. ``proportional``: width target ``0.08 * clip(gripper_gain * a[3], 0, 1)`` [m].
-- Blocking hand (``[physics] gripper_blocking``, default on in ``binary`` mode): on the step
-  where the gripper command changes, and while a finger still moves, ``a[:3]`` is ignored and the
-  slide targets hold the current TCP, so fingers open and close with the arm at rest, as on the
-  FR3 (libfranka's hand calls block; the export stops the arm at the command's waypoint).
+- Blocking hand (``[physics] gripper_blocking``, default on in ``binary`` mode): when the
+  gripper command changes, ``a[:3]`` is ignored and the slide targets hold the current TCP; the
+  new command reaches the fingers once the arm is at rest, and the arm stays held until the
+  fingers are; a command issued while the fingers move is ignored (a hand call runs to
+  completion). So fingers open and close with the arm at rest, as on the FR3 (libfranka's hand
+  calls block; the export stops the arm at the command's waypoint).
 
 One control step is ``substeps`` physics steps (default 20 x 2 ms = 25 Hz).
 
@@ -221,6 +223,11 @@ class TwinEnv:
         return np.array(self.data.qpos[self.slide_qpos_idx])
 
     @property
+    def gripper_command(self) -> float:
+        """The gripper command in effect (binary mode: +1 open, -1 closed), from ``data.ctrl``."""
+        return 1.0 if self.data.ctrl[self.gripper_ctrl_idx] > 0.5 * self.max_width else -1.0
+
+    @property
     def finger_width(self) -> float:
         """Current finger opening [m]."""
         return float(np.sum(self.data.qpos[self.finger_qpos_idx]))
@@ -242,7 +249,9 @@ class TwinEnv:
             (binary mode), or ``max_width * clip(gripper_gain * a[3], 0, 1)`` (proportional).
             With the blocking hand, the slide targets are the current TCP where the gripper
             command differs from ``ctrl``'s or a finger moves faster than
-            ``gripper_settle_speed``.
+            ``gripper_settle_speed``; a new command reaches the fingers (else ``ctrl``'s
+            stays) only once the TCP and the fingers are slower than that: a hand call runs to
+            completion, as libfranka's do.
         """
         qpos = np.asarray(qpos, dtype=np.float64)
         a = np.clip(np.asarray(action, dtype=np.float64), -1.0, 1.0)
@@ -257,9 +266,13 @@ class TwinEnv:
         if self.gripper_blocking:
             qvel = np.asarray(qvel, dtype=np.float64)
             previous = np.asarray(ctrl, dtype=np.float64)[..., self.gripper_ctrl_idx]
-            moving = np.max(np.abs(qvel[..., self.finger_dof_idx]), axis=-1) > self.gripper_settle_speed
-            blocked = (width != previous) | moving
-            step = np.where(blocked[..., None], 0.0, step)
+            change = width != previous
+            fingers = np.max(np.abs(qvel[..., self.finger_dof_idx]), axis=-1) > self.gripper_settle_speed
+            arm = np.linalg.norm(qvel[..., self.slide_dof_idx], axis=-1) > self.gripper_settle_speed
+            # a hand call starts once arm and fingers are at rest and runs to completion: the arm
+            # holds meanwhile, and commands issued while the hand is busy never reach it
+            width = np.where(change & (arm | fingers), previous, width)
+            step = np.where((change | fingers)[..., None], 0.0, step)
         out[..., self.slide_ctrl_idx] = np.clip(tcp + step, self.bounds_low, self.bounds_high)
         out[..., self.gripper_ctrl_idx] = width
         return out
