@@ -177,12 +177,27 @@ def test_pick_and_place_pipeline_succeeds_on_the_fr3_replay(tmp_path: Path) -> N
 
 
 @pytest.mark.slow
+def test_stack_pipeline_succeeds_on_the_fr3_replay(tmp_path: Path) -> None:
+    """Stack with the defaults (iCEM+TL from Pick&Place, staged reward, 250 steps), seed 2: both
+    blocks end within 10 mm on the FR3 and nothing unsafe happens (measured: 1.1 and 8.9 mm)."""
+    from franka_icem.pipeline import PipelineConfig, run_pipeline
+
+    result = run_pipeline(TaskPlanConfig(task="stack", seed=2),
+                          PipelineConfig(out_dir=tmp_path, video=False, plots=False))
+    assert result.twin_success and result.validated
+    assert result.replay is not None
+    assert result.fr3_success, result.replay.reasons
+    assert np.all(result.replay.object_errors < 0.02), result.replay.object_errors
+
+
+@pytest.mark.slow
 def test_transfer_score_ranks_pick_and_place_above_slide_for_stack() -> None:
     """The paper's criterion, with the paper's downstream reward (the exact redesigned one), on
     the shipped libraries: Pick&Place is a better upstream task for Stack than Slide
-    (dR(P&P -> Stack) > dR(Slide -> Stack), and Slide's is negative). Under our staged reward
-    the order flips (-2.15 against -1.19 over these seeds): its push term charges the pushes
-    that fill the Pick&Place library, which was planned with the dense reward."""
+    (dR(P&P -> Stack) > dR(Slide -> Stack), and Slide's is negative; measured with the libraries
+    rebuilt for the blocking hand: Push +0.41, P&P +0.15, Slide -0.41). Under our staged reward
+    the order flips (P&P -0.99 against Slide -0.44, Push -0.39 over these seeds): its push and
+    drop terms charge what the Pick&Place library, planned with the dense reward, does."""
     from franka_icem.planners import load_transfer_library, resolve_transfer_library
     from franka_icem.transfer_score import transfer_score
 
