@@ -37,6 +37,7 @@ from franka_icem.experiments import (
 )
 from franka_icem.experiments.episode import episode_row
 from franka_icem.experiments.figures import FIGURES
+from franka_icem.experiments.results import rewrite_results
 from franka_icem.paths import project_root
 
 ROOT = Path(__file__).resolve().parent.parent
@@ -352,6 +353,26 @@ def test_results_file_has_one_writer(tmp_path: Path) -> None:
         ResultsFile(path)
     with ResultsFile(path) as again:  # released on close
         assert again.rows == []
+
+
+def test_rewrite_results_replaces_rows_atomically(tmp_path: Path) -> None:
+    path = tmp_path / "r.csv"
+    with ResultsFile(path) as out:
+        out.append({"episode_id": "a", "cell_id": "c", "status": "ok", "fr3_success": False})
+        out.append({"episode_id": "b", "cell_id": "c", "status": "ok", "fr3_success": True})
+    rows = [dict(r) for r in read_results(path)]
+    rows[0].update({"fr3_success": True, "fr3_reasons": "re-judged\nby replay"})
+    rewrite_results(path, rows)
+    again = read_results(path)
+    assert [r["fr3_success"] for r in again] == ["true", "true"]
+    assert again[0]["fr3_reasons"] == "re-judged\\nby replay"  # one line per row
+    assert not (tmp_path / "r.csv.tmp").exists()
+    with ResultsFile(path) as resumed:  # still a results file
+        assert len(resumed.rows) == 2
+    with pytest.raises(ResultsFileError, match="unknown column"):
+        rewrite_results(path, [{"episode_id": "a", "bogus": 1}])
+    assert len(read_results(path)) == 2  # a failed rewrite leaves the file as it was
+    assert not (tmp_path / "r.csv.tmp").exists()
 
 
 def test_results_file_refuses_a_corrupt_row(tmp_path: Path) -> None:

@@ -42,7 +42,7 @@ from franka_icem.replay import (
     twin_for_plan,
 )
 from franka_icem.replay.contacts import ContactRecorder, classify_contacts
-from franka_icem.replay.replayer import path_distances
+from franka_icem.replay.replayer import _grasp_windows, path_distances
 from franka_icem.replay.sources import twin_from_record
 from franka_icem.trajectory_io import write_trajectory
 from franka_icem.twin import TwinEnv, default_twin
@@ -85,6 +85,26 @@ def report(name: str, feedforward: str = "velocity") -> ReplayReport:
     plan, traj = case(name)
     cfg = ReplayConfig(feedforward=feedforward)  # type: ignore[arg-type]
     return replay_trajectory(traj, plan, rc.twin(), cfg, scene=scene())
+
+
+def test_grasp_windows_run_from_the_previous_release_to_the_retreat() -> None:
+    """Stack-like: grasp block 0, release it, close the empty hand, open, grasp block 1. The
+    fingers may touch block 1 from block 0's retreat on (a pad brushing it before the hand opens
+    for it is part of grasping it), block 0 until the hand has retreated from it."""
+    move = functools.partial(GripperAction, "move")
+    acts = [move(0.08), GripperAction("grasp", 0.047, force=20.0), move(0.08), move(0.0), move(0.08),
+            GripperAction("grasp", 0.047, force=20.0), move(0.08)]
+    traj = type("T", (), {"gripper_actions": acts})()
+    seg_rows = [(100 * k, 100 * (k + 1)) for k in range(len(acts) + 1)]  # segment k precedes action k
+    action_rows = tuple((100 * (k + 1), 100 * (k + 1)) for k in range(len(acts)))
+    widths_before = [0.08, 0.08, 0.047, 0.08, 0.0, 0.08, 0.047]
+    targets = [None, 0, None, None, None, 1, None]
+    w0, w1 = _grasp_windows(traj, action_rows, seg_rows, targets, 900, widths_before)  # type: ignore[arg-type]
+    assert (w0.object_index, w1.object_index) == (0, 1)
+    # block 0: from the start to the end of the retreat after its release (segment 3)
+    assert_allclose((w0.t_start, w0.t_end), (0.0, 0.401))
+    # block 1: from there on, so through the empty close and the opening (segments 4 and 5)
+    assert_allclose((w1.t_start, w1.t_end), (0.401, 0.801))
 
 
 # --- the three behaviours the issue asks for ----------------------------------------------------

@@ -23,7 +23,7 @@ import numpy as np
 from franka_icem.experiments.grid import EpisodeSpec
 from franka_icem.versions import software_versions
 
-__all__ = ["episode_output_dir", "episode_row", "run_episode"]
+__all__ = ["episode_output_dir", "episode_row", "replay_fields", "run_episode"]
 
 log = logging.getLogger(__name__)
 
@@ -108,20 +108,28 @@ def _pipeline_fields(result: Any) -> dict[str, Any]:
     }
     if result.export is not None:
         out["validation_violations"] = len(result.export.report.violations)
-    replay = result.replay
-    if replay is not None:
-        out["fr3_reasons"] = "; ".join(replay.reasons)
-        out["fr3_task_success"] = bool(replay.success)
-        errors = [float(e) for e in replay.object_errors]
-        out["fr3_object_error_max_m"] = max(errors) if errors else ""
-        out["fr3_object_errors_m"] = json.dumps(errors)
-        out["tcp_tracking_max_m"] = float(replay.tcp_tracking_max)
-        out["tcp_tracking_rms_m"] = float(replay.tcp_tracking_rms)
-        rec = replay.recording
-        if rec is not None and rec.num_rows:
-            out["tcp_tracking_median_m"] = float(np.median(np.linalg.norm(rec.tcp - rec.tcp_ref, axis=1)))
-        out["unplanned_contacts"] = int(replay.num_unplanned_contacts)
-        out["fr3_duration_s"] = float(replay.duration)
+    if result.replay is not None:
+        out.update(replay_fields(result.replay))
+    return out
+
+
+def replay_fields(replay: Any) -> dict[str, Any]:
+    """The FR3 replay columns of a results row, from a :class:`~franka_icem.replay.ReplayReport`."""
+    errors = [float(e) for e in replay.object_errors]
+    out: dict[str, Any] = {
+        "fr3_success": bool(replay.passed),
+        "fr3_reasons": "; ".join(replay.reasons),
+        "fr3_task_success": bool(replay.success),
+        "fr3_object_error_max_m": max(errors) if errors else "",
+        "fr3_object_errors_m": json.dumps(errors),
+        "tcp_tracking_max_m": float(replay.tcp_tracking_max),
+        "tcp_tracking_rms_m": float(replay.tcp_tracking_rms),
+        "unplanned_contacts": int(replay.num_unplanned_contacts),
+        "fr3_duration_s": float(replay.duration),
+    }
+    rec = replay.recording
+    if rec is not None and rec.num_rows:
+        out["tcp_tracking_median_m"] = float(np.median(np.linalg.norm(rec.tcp - rec.tcp_ref, axis=1)))
     return out
 
 

@@ -25,7 +25,8 @@ from typing import Any, TextIO
 
 from franka_icem.errors import FrankaIcemError
 
-__all__ = ["COLUMNS", "ResultsFile", "ResultsFileError", "latest_rows", "read_results", "write_parquet"]
+__all__ = ["COLUMNS", "ResultsFile", "ResultsFileError", "latest_rows", "read_results", "rewrite_results",
+           "write_parquet"]
 
 log = logging.getLogger(__name__)
 
@@ -241,6 +242,32 @@ def _header_line() -> str:
     buf = io.StringIO()
     csv.writer(buf, lineterminator="\n").writerow(COLUMNS)
     return buf.getvalue()
+
+
+def rewrite_results(path: str | Path, rows: Iterable[Mapping[str, Any]]) -> Path:
+    """Replace a results file by ``rows`` (e.g. after re-judging some of them), atomically.
+
+    The rows are written to a temporary file beside it, synced and renamed over it, so a crash
+    leaves either the old file or the new one. Hold no :class:`ResultsFile` on it meanwhile.
+
+    Returns:
+        The path.
+    """
+    path = Path(path)
+    tmp = path.with_name(path.name + ".tmp")
+    try:
+        with tmp.open("w", encoding="utf-8", newline="") as f:
+            f.write(_header_line())
+            for row in rows:
+                f.write(_format_row(row))
+            f.flush()
+            os.fsync(f.fileno())
+    except BaseException:
+        tmp.unlink(missing_ok=True)
+        raise
+    os.replace(tmp, path)
+    _fsync_dir(path.parent)
+    return path
 
 
 def write_parquet(csv_path: str | Path, out: str | Path) -> Path:

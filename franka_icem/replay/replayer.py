@@ -130,17 +130,27 @@ def _check_inputs(traj: JointTrajectory, plan: CartesianPlan, twin: TwinConfig, 
 def _grasp_windows(traj: JointTrajectory, action_rows: tuple[tuple[int, int], ...],
                    seg_rows: list[tuple[int, int]], targets: list[int | None], n_rows: int,
                    widths_before: list[float]) -> list[GraspWindow]:
-    """Windows from the approach before each closing action to the retreat after the next opening.
+    """Where the fingers may touch the object of each grasp: from the end of the previous grasp's
+    window (the trajectory's start for the first) to the retreat after the next opening.
+
+    So the fingers may touch the object they go on to grasp on their way to it (a pad that brushes
+    or rests on the block before the hand opens and closes around it), and the object they let go
+    until they have retreated from it; any other object, and this one at any other time, is an
+    unplanned contact. (The window used to start with the approach segment right before the
+    closing action; a pad brushing the block the segment before, stack seed 4 at 1.1 N and
+    shelf1 seed 0 at 2.2 N, counted as unplanned although it is the block being grasped.)
 
     Rows are simulation steps; a contact recorded at step ``k`` is the state after row ``k - 1``,
     so a window that covers rows ``a .. b`` spans steps ``a .. b + 1``.
     """
     windows: list[GraspWindow] = []
     actions = traj.gripper_actions
+    previous_end = 0
     for i, target in enumerate(targets):
         if target is None:
             continue
-        start_row = seg_rows[i][0] if i < len(seg_rows) else action_rows[i][0]
+        approach = seg_rows[i][0] if i < len(seg_rows) else action_rows[i][0]
+        start_row = min(previous_end, approach)
         end_row = n_rows
         for j in range(i + 1, len(actions)):
             if actions[j].kind == "move" and actions[j].width > widths_before[j] + _WIDTH_CHANGE:
@@ -151,6 +161,7 @@ def _grasp_windows(traj: JointTrajectory, action_rows: tuple[tuple[int, int], ..
                 break
         windows.append(GraspWindow(object_index=target, t_start=start_row * SAMPLE_PERIOD,
                                    t_end=end_row * SAMPLE_PERIOD, action_index=i))
+        previous_end = end_row
     return windows
 
 
