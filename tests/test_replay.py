@@ -250,6 +250,14 @@ def test_contact_classification_rules() -> None:
     lenient, _ = classify_contacts(rec, times, windows, "pick_and_place",
                                    ReplayConfig(finger_static_contact_unsafe=False))
     assert "finger-static" not in {e.kind for e in lenient}
+    # numerical touching (under 0.05 N and 0.05 mm) is no contact; either above it is
+    sc = scene()
+    pad, block = _geom(sc, "fr3_leftfinger_pad"), _geom(sc, "object0")
+    faint = _Records(sc, [(700, pad, block, 1e-5, 0.01)])
+    assert classify_contacts(faint, times, [], "pick_and_place", ReplayConfig())[0] == []
+    for pen, force in ((1e-4, 0.01), (1e-5, 0.2)):
+        firm = _Records(sc, [(700, pad, block, pen, force)])
+        assert len(classify_contacts(firm, times, [], "pick_and_place", ReplayConfig())[0]) == 1
 
 
 # --- inputs ----------------------------------------------------------------------------------

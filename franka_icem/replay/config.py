@@ -53,7 +53,9 @@ class ReplayConfig:
         grasp_target_radius: [m] an object is the target of a closing gripper action when its
             centre lies within this distance of the TCP as the action starts (the nearest wins).
         min_contact_force: [N] contacts with a smaller normal force and a penetration below
-            ``min_penetration`` are ignored (numerical touching).
+            ``min_penetration`` are ignored (numerical touching). Default 0.05 N and 0.05 mm:
+            with 0 and 0 a finger resting against a block at "0.0 mm deep, 0.0 N" for 459 ms
+            (shelf1 seed 4) was an unplanned contact.
         min_penetration: [m] see ``min_contact_force``.
         max_contact_events: how many unplanned contact events the report lists in detail.
 
@@ -81,8 +83,8 @@ class ReplayConfig:
     finger_static_contact_unsafe: bool = True
     pushing_tasks: tuple[str, ...] = ("push", "slide")
     grasp_target_radius: float = 0.03
-    min_contact_force: float = 0.0
-    min_penetration: float = 0.0
+    min_contact_force: float = 0.05
+    min_penetration: float = 5e-5
     max_contact_events: int = 50
     joint_tracking_tolerance: float = 0.01
     tcp_tracking_tolerance: float = 0.005
