@@ -49,8 +49,8 @@ def test_action_to_ctrl_fetch_convention(env: TwinEnv) -> None:
         cfg.physics, gripper_mode="proportional", gripper_gain=4.0)))
     prop.reset(0)
     d = prop.data
-    assert_allclose(prop.action_to_ctrl(d.qpos, d.qvel, d.ctrl, np.array([0, 0, 0, 0.05]))[prop.gripper_ctrl_idx],
-                    0.016, atol=1e-15)
+    width = prop.action_to_ctrl(d.qpos, d.qvel, d.ctrl, np.array([0, 0, 0, 0.05]))[prop.gripper_ctrl_idx]
+    assert_allclose(width, 0.016, atol=1e-15)
     # targets are clipped to the workspace, actions to [-1, 1]
     q_edge = q.copy()
     q_edge[env.slide_qpos_idx] = env.bounds_high - 0.01
@@ -69,7 +69,7 @@ def test_blocking_hand_holds_the_arm_while_the_fingers_move(env: TwinEnv) -> Non
     assert_allclose(ctrl[env.slide_ctrl_idx], env.tcp, atol=0)
     # the same command as before moves the arm
     assert_allclose(env.action_to_ctrl(d.qpos, d.qvel, d.ctrl, up)[env.slide_ctrl_idx],
-                    env.tcp + [0, 0, 0.05], atol=1e-15)
+                    env.tcp + np.array([0, 0, 0.05]), atol=1e-15)
     # stepping: the TCP stays put until the fingers have closed, then rises
     start = env.tcp
     held = 0

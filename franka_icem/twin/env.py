@@ -17,9 +17,9 @@ Action (Fetch convention), 4-D in [-1, 1]:
 One control step is ``substeps`` physics steps (default 20 x 2 ms = 25 Hz).
 
 The helpers :meth:`TwinEnv.action_to_ctrl` and :meth:`TwinEnv.decode` are pure numpy over any
-leading dimensions and use only index arrays into ``qpos`` / ``qvel`` / ``ctrl``, so a planner that steps a
-population with ``mujoco.rollout`` or ``mujoco.batch`` can map actions and score states without
-any ``MjData``.
+leading dimensions and use only index arrays into ``qpos`` / ``qvel`` / ``ctrl``, so a planner
+that steps a population with ``mujoco.rollout`` or ``mujoco.batch`` can map actions and score
+states without any ``MjData``.
 """
 
 from __future__ import annotations
