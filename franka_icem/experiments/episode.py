@@ -104,7 +104,7 @@ def _pipeline_fields(result: Any) -> dict[str, Any]:
     out: dict[str, Any] = {
         "validated": result.validated if result.twin_success else "",
         "export_error": result.export_error or "",
-        "fr3_success": result.fr3_success if result.replay is not None else "",
+        "fr3_success": "",  # set from the replay, when there is one
     }
     if result.export is not None:
         out["validation_violations"] = len(result.export.report.violations)
