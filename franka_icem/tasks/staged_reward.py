@@ -187,20 +187,19 @@ def staged_reward(
         reach_out = np.asarray(cfg.hand_half_extents) + cfg.object_half_size + cfg.hand_clearance
         overlap = np.maximum(0.0, reach_out - np.abs(p - hand)).min(axis=-1)  # (..., n)
         total = total - cfg.hand_weight * np.sum(overlap, axis=-1)
-    if cfg.push_weight > 0.0 and objects_linvel is not None:
+    if objects_linvel is not None and (cfg.push_weight > 0.0 or cfg.drop_weight > 0.0):
         v = np.asarray(objects_linvel, dtype=np.float64)
-        low = _sigmoid((cfg.object_half_size + cfg.push_height - p[..., 2]) / cfg.gate_width)
         held = _sigmoid((cfg.held_radius - reach) / cfg.gate_width)  # between the fingers
-        fast = np.maximum(0.0, np.linalg.norm(v[..., :2], axis=-1) - cfg.push_speed)
-        slide = fast * low * (1.0 - held)  # (..., n)
-        total = total - cfg.push_weight * np.sum(slide, axis=-1)
-    if cfg.drop_weight > 0.0 and objects_linvel is not None:
-        v = np.asarray(objects_linvel, dtype=np.float64)
-        near = _sigmoid((cfg.held_radius - reach) / cfg.gate_width)
-        closed = _sigmoid((2.0 * cfg.object_half_size + cfg.grip_margin
-                           - np.asarray(finger_width)[..., None]) / cfg.gate_width)
-        falling = np.maximum(0.0, -v[..., 2] - cfg.drop_speed)
-        total = total - cfg.drop_weight * np.sum(falling * (1.0 - near * closed), axis=-1)
+        if cfg.push_weight > 0.0:
+            low = _sigmoid((cfg.object_half_size + cfg.push_height - p[..., 2]) / cfg.gate_width)
+            fast = np.maximum(0.0, np.linalg.norm(v[..., :2], axis=-1) - cfg.push_speed)
+            slide = fast * low * (1.0 - held)  # (..., n)
+            total = total - cfg.push_weight * np.sum(slide, axis=-1)
+        if cfg.drop_weight > 0.0:
+            closed = _sigmoid((2.0 * cfg.object_half_size + cfg.grip_margin
+                               - np.asarray(finger_width)[..., None]) / cfg.gate_width)
+            falling = np.maximum(0.0, -v[..., 2] - cfg.drop_speed)
+            total = total - cfg.drop_weight * np.sum(falling * (1.0 - held * closed), axis=-1)
     if cfg.obstacle_weight > 0.0 and obstacles is not None and len(obstacles):
         boxes = np.asarray(obstacles, dtype=np.float64).reshape(-1, 6)
         grow = np.array([cfg.obstacle_clearance, cfg.obstacle_clearance, 0.0])
