@@ -14,6 +14,7 @@ from __future__ import annotations
 import csv
 import os
 import sys
+from collections.abc import Callable, Sequence
 from pathlib import Path
 
 os.environ.setdefault("MUJOCO_GL", "egl")  # offscreen, before MuJoCo loads
@@ -33,6 +34,22 @@ def pick(rows: list[dict[str, str]]) -> dict[str, str] | None:
     return min(replayed, key=lambda r: int(r["seed"])) if replayed else None
 
 
+def render_frames(model: mujoco.MjModel, data: mujoco.MjData, frames: Sequence[Callable[[], None]],
+                  out: Path) -> None:
+    """Render one frame per state-setter from the ``overview`` camera, side by side, to ``out``."""
+    renderer = mujoco.Renderer(model, height=368, width=480)
+    images = []
+    try:
+        for set_state in frames:
+            set_state()
+            mujoco.mj_forward(model, data)
+            renderer.update_scene(data, camera="overview")
+            images.append(np.asarray(renderer.render(), dtype=np.uint8))
+    finally:
+        renderer.close()
+    write_png(np.concatenate(images, axis=1), out)
+
+
 def render(row: dict[str, str], out: Path) -> str:
     folder = Path(row["artifacts"])
     trajectory = next(folder.glob("*.csv"))
@@ -43,17 +60,13 @@ def render(row: dict[str, str], out: Path) -> str:
     m = scene.model
     data = scene.new_data()
     data.mocap_pos[scene.goal_mocap] = rec.goals[: len(scene.goal_mocap)]
-    renderer = mujoco.Renderer(m, height=368, width=480)
-    images = []
-    try:
-        for r in (0, rec.num_rows - 1):
+
+    def at_row(r: int) -> Callable[[], None]:
+        def set_state() -> None:
             data.qpos[:] = rec.qpos[r]
-            mujoco.mj_forward(m, data)
-            renderer.update_scene(data, camera="overview")
-            images.append(np.asarray(renderer.render(), dtype=np.uint8))
-    finally:
-        renderer.close()
-    write_png(np.concatenate(images, axis=1), out)
+        return set_state
+
+    render_frames(m, data, [at_row(0), at_row(rec.num_rows - 1)], out)
     errors = ", ".join(f"{1e3 * e:.0f} mm" for e in report.object_errors)
     verdict = "succeeded" if report.passed else "failed: " + "; ".join(report.reasons[:1])
     return f"seed {row['seed']}, FR3 replay {verdict} (object errors {errors or '-'})"
@@ -70,21 +83,18 @@ def render_twin(row: dict[str, str], out: Path) -> str:
     m, d = env.model, env.data
     n_obj = 0 if plan.objects is None else plan.objects.shape[1]
     obj_adr = [m.joint(f"object{i}_joint").qposadr[0] for i in range(n_obj)]
-    renderer = mujoco.Renderer(m, height=368, width=480)
-    images = []
-    try:  # the recorded twin states (the twin may have changed since the plan was made)
-        for k in (0, plan.num_steps):
+
+    def at_step(k: int) -> Callable[[], None]:
+        # the recorded twin states (the twin may have changed since the plan was made)
+        def set_state() -> None:
             d.qpos[env.slide_qpos_idx] = plan.tcp[k]
             d.qpos[env.finger_qpos_idx] = 0.5 * plan.gripper_width[k]
             if plan.objects is not None:
                 for i, adr in enumerate(obj_adr):
                     d.qpos[adr:adr + 7] = plan.objects[k, i]
-            mujoco.mj_forward(m, d)
-            renderer.update_scene(d, camera="overview")
-            images.append(np.asarray(renderer.render(), dtype=np.uint8))
-    finally:
-        renderer.close()
-    write_png(np.concatenate(images, axis=1), out)
+        return set_state
+
+    render_frames(m, d, [at_step(0), at_step(plan.num_steps)], out)
     return f"seed {row['seed']}, the twin's execution (no FR3 replay: {row['export_error'][:80]})"
 
 
