@@ -461,6 +461,10 @@ def test_aggregate_success_std_and_wilson_interval(tmp_path: Path) -> None:
     np.testing.assert_allclose(a.steps_success_mean, np.mean([20 + s for s in wins["A"]]), atol=1e-12)
     np.testing.assert_allclose(c.wall_time_mean_s, 3.0, atol=1e-12)
     assert c.error_messages == ("PlanningError: boom",)
+    # successes of A took 20 + seed steps: 20, 21, 22, 24, 25, 27, 29
+    assert a.success_steps == (20, 21, 22, 24, 25, 27, 29) and b.success_steps == ()
+    assert [a.success_rate_within(t) for t in (19, 20, 24, 28, 29, 100)] == [0.0, 0.1, 0.4, 0.6, 0.7, 0.7]
+    assert b.success_rate_within(5) == 0.0
 
 
 def test_wilson_interval_against_hand_computed_values() -> None:
@@ -508,7 +512,7 @@ def test_report_draws_every_figure_and_writes_tables(tmp_path: Path) -> None:
     _figure_results(path)
     result = write_report(path, tmp_path / "report")
     names = {p.name for p in result.figures}
-    assert names == {spec.filename for spec in FIGURES} | {"pipeline_success.png"}
+    assert names == {spec.filename for spec in FIGURES} | {"pipeline_success.png", "success_by_episode_length.png"}
     for fig in result.figures:
         data = fig.read_bytes()
         assert data.startswith(b"\x89PNG\r\n\x1a\n") and len(data) > 10_000
@@ -526,7 +530,7 @@ def test_report_draws_every_figure_and_writes_tables(tmp_path: Path) -> None:
 
 def test_report_draws_only_the_figures_its_cells_support(tmp_path: Path, tiny_local: Path) -> None:
     result = write_report(tiny_local, tmp_path / "report")
-    assert [p.name for p in result.figures] == ["success_by_planner.png"]
+    assert [p.name for p in result.figures] == ["success_by_planner.png", "success_by_episode_length.png"]
 
 
 # --- CLI -----------------------------------------------------------------------------------------

@@ -12,6 +12,11 @@ drawn when the results hold at least one set that fits it:
   iCEM+TL, at least two rewards and one transfer source.
 - ``sample_size.png``, ``elite_size.png``: the samples N, the elites K; at least two values.
 - ``pipeline_success.png``: twin success, validation and FR3 success of pipeline-mode cells.
+- ``success_by_episode_length.png``: the paper's "Timesteps" axis. One panel per task with at
+  least two cells, one line per cell: the fraction of its seeds whose success had settled by
+  step T, for every T up to the cell's episode limit (:meth:`CellStats.success_rate_within`),
+  so one run at the longest limit answers every shorter one. No intervals are drawn (the bar
+  figures and the report tables have them).
 
 Bars show the success rate, error bars its 95 % Wilson interval, and the number of episodes n is
 written above each bar. Sets are grouped along the x axis by task (with the settings that
@@ -209,10 +214,51 @@ def _pipeline_figure(cells: Sequence[CellStats], out: Path) -> Path | None:
                     names, bars, "rate (95 % Wilson CI)")
 
 
+def _episode_length_figure(cells: Sequence[CellStats], out: Path) -> Path | None:
+    by_task: dict[str, list[CellStats]] = {}
+    for c in cells:
+        if c.n:
+            by_task.setdefault(c.task, []).append(c)
+    panels = {task: cs for task, cs in by_task.items() if len(cs) >= 2}
+    if not panels:
+        return None
+    import matplotlib
+
+    matplotlib.use("Agg")
+    import matplotlib.pyplot as plt
+    import numpy as np
+
+    cols = min(3, len(panels))
+    rows = math.ceil(len(panels) / cols)
+    fig, axes = plt.subplots(rows, cols, figsize=(4.6 * cols + 1.5, 3.4 * rows), dpi=120, squeeze=False)
+    for ax, (task, cs) in zip(axes.flat, panels.items(), strict=False):
+        for i, c in enumerate(cs):
+            t = np.arange(c.max_steps + 1)
+            k = np.searchsorted(np.asarray(c.success_steps, dtype=int), t, side="right")
+            ax.step(t, k / c.n, where="post", color=plt.get_cmap("tab10")(i % 10),
+                    linestyle=("-", "--", "-.", ":")[i % 4], linewidth=1.4,
+                    label=f"{c.label}: {c.successes}/{c.n}")
+        ax.set_title(task)
+        ax.set_xlabel("episode limit T [control steps]")
+        ax.set_ylabel("success settled by T")
+        ax.set_ylim(0.0, 1.05)
+        ax.grid(alpha=0.3)
+        ax.legend(fontsize=6, loc="upper left")
+    for ax in list(axes.flat)[len(panels):]:
+        ax.set_visible(False)
+    fig.suptitle("Success rate by episode limit (one run at the longest limit)")
+    fig.tight_layout()
+    path = out / "success_by_episode_length.png"
+    fig.savefig(path)
+    plt.close(fig)
+    return path
+
+
 def draw_figures(cells: Sequence[CellStats], out_dir: str | Path) -> list[Path]:
     """Draw every figure whose cells ``cells`` contain into ``out_dir``; returns the files."""
     out = Path(out_dir)
     out.mkdir(parents=True, exist_ok=True)
     drawn = [_comparison_figure(cells, spec, out) for spec in FIGURES]
     drawn.append(_pipeline_figure(cells, out))
+    drawn.append(_episode_length_figure(cells, out))
     return [p for p in drawn if p is not None]

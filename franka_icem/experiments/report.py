@@ -66,6 +66,13 @@ class CellStats:
         seeds: the seeds of the n episodes.
         steps_mean: mean control steps per episode.
         steps_success_mean: mean control steps of the successful episodes.
+        success_steps: the control steps of each successful episode, sorted (an episode stops
+            once its success test has held for ``settle_steps`` more steps). With the default
+            transfer alignment nothing the planner does depends on the episode limit, so
+            ``#(success_steps <= T) / n`` is the success rate the same seeds reach with limit T
+            where their success had settled by T; an episode that was inside the success test
+            at step T without having settled would count too, so it is a lower bound for T
+            below the limit and exact at the limit (:meth:`success_rate_within`).
         wall_time_mean_s: [s] mean wall time per episode.
         physics_steps_mean: mean physics steps the planner simulated per episode.
         pipeline_n: pipeline-mode episodes among the n (0 in plan mode).
@@ -116,12 +123,22 @@ class CellStats:
     tcp_tracking_max_m: float = math.nan
     fr3_reasons: Mapping[str, int] = field(default_factory=dict)
     error_messages: tuple[str, ...] = ()
+    success_steps: tuple[int, ...] = ()
     identity: Mapping[str, Any] = field(default_factory=dict, compare=False)
+
+    def success_rate_within(self, steps: int) -> float:
+        """Success rate of the cell's seeds had the episode limit been ``steps`` control steps,
+        counting the episodes whose success had settled by then (a lower bound below
+        :attr:`max_steps`, see :attr:`success_steps`); nan for n = 0."""
+        if self.n == 0:
+            return math.nan
+        return sum(s <= steps for s in self.success_steps) / self.n
 
     def row(self) -> dict[str, Any]:
         """Flat dictionary for the aggregate CSV."""
         out = asdict(self)
         out["seeds"] = " ".join(str(s) for s in self.seeds)
+        out["success_steps"] = " ".join(str(s) for s in self.success_steps)
         out["fr3_reasons"] = json.dumps(dict(self.fr3_reasons), sort_keys=True)
         out["error_messages"] = json.dumps(list(self.error_messages))
         out["identity"] = json.dumps(self.identity, sort_keys=True)
@@ -191,6 +208,7 @@ def _cell(rows: Sequence[Mapping[str, str]]) -> CellStats:
         tcp_tracking_max_m=max((v for v in tcp_max if math.isfinite(v)), default=math.nan),
         fr3_reasons=reasons,
         error_messages=tuple(dict.fromkeys(r["error"] for r in errs)),
+        success_steps=tuple(sorted(int(st) for st, won in zip(steps, success, strict=True) if won)),
         identity=_identity(first),
     )
 
