@@ -422,7 +422,8 @@ def _synthetic(path: Path, data: dict[str, Any], outcome: Any, mode_rows: bool =
             row = {**episode_row(e), "status": status}
             if status == "ok":
                 row.update(success=success, steps=20 + e.seed, wall_time_s=float(e.seed + 1),
-                           physics_steps=100, final_errors_m="[0.01]", final_error_max_m=0.01)
+                           physics_steps=100, final_errors_m="[0.01]", final_error_max_m=0.01,
+                           first_success_step=15 + e.seed if success else 4 if e.seed == 4 else "")
                 if e.mode == "pipeline":
                     row.update(validated=success, fr3_success=success and e.seed % 2 == 0,
                                tcp_tracking_median_m=0.001 * (e.seed + 1), tcp_tracking_max_m=0.004,
@@ -461,10 +462,13 @@ def test_aggregate_success_std_and_wilson_interval(tmp_path: Path) -> None:
     np.testing.assert_allclose(a.steps_success_mean, np.mean([20 + s for s in wins["A"]]), atol=1e-12)
     np.testing.assert_allclose(c.wall_time_mean_s, 3.0, atol=1e-12)
     assert c.error_messages == ("PlanningError: boom",)
-    # successes of A took 20 + seed steps: 20, 21, 22, 24, 25, 27, 29
+    # successes of A took 20 + seed steps: 20, 21, 22, 24, 25, 27, 29, their success tests first
+    # held 5 steps earlier; B failed everywhere, seed 4 was inside its success test at step 4
     assert a.success_steps == (20, 21, 22, 24, 25, 27, 29) and b.success_steps == ()
-    assert [a.success_rate_within(t) for t in (19, 20, 24, 28, 29, 100)] == [0.0, 0.1, 0.4, 0.6, 0.7, 0.7]
-    assert b.success_rate_within(5) == 0.0
+    assert a.first_success_steps == (15, 16, 17, 19, 20, 22, 24) and b.first_success_steps == (4,)
+    bounds = [a.success_rate_within(t) for t in (14, 15, 20, 24, 29, 100)]
+    np.testing.assert_allclose(bounds, [(0, 0), (0, 0.1), (0.1, 0.5), (0.4, 0.7), (0.7, 0.7), (0.7, 0.7)])
+    assert b.success_rate_within(3) == (0.0, 0.0) and b.success_rate_within(5) == (0.0, 0.2)
 
 
 def test_wilson_interval_against_hand_computed_values() -> None:
@@ -512,7 +516,8 @@ def test_report_draws_every_figure_and_writes_tables(tmp_path: Path) -> None:
     _figure_results(path)
     result = write_report(path, tmp_path / "report")
     names = {p.name for p in result.figures}
-    assert names == {spec.filename for spec in FIGURES} | {"pipeline_success.png", "success_by_episode_length.png"}
+    extra = {"pipeline_success.png", "success_by_episode_length.png"}
+    assert names == {spec.filename for spec in FIGURES} | extra
     for fig in result.figures:
         data = fig.read_bytes()
         assert data.startswith(b"\x89PNG\r\n\x1a\n") and len(data) > 10_000

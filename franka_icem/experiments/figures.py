@@ -14,9 +14,10 @@ drawn when the results hold at least one set that fits it:
 - ``pipeline_success.png``: twin success, validation and FR3 success of pipeline-mode cells.
 - ``success_by_episode_length.png``: the paper's "Timesteps" axis. One panel per task with at
   least two cells, one line per cell: the fraction of its seeds whose success had settled by
-  step T, for every T up to the cell's episode limit (:meth:`CellStats.success_rate_within`),
-  so one run at the longest limit answers every shorter one. No intervals are drawn (the bar
-  figures and the report tables have them).
+  step T (a lower bound on a T-step run's success rate), shaded up to the fraction whose success
+  test had held by T (an upper bound), for every T up to the cell's episode limit
+  (:meth:`CellStats.success_rate_within`): one run at the longest limit bounds every shorter
+  one. No confidence intervals are drawn here (the bar figures and the report tables have them).
 
 Bars show the success rate, error bars its 95 % Wilson interval, and the number of episodes n is
 written above each bar. Sets are grouped along the x axis by task (with the settings that
@@ -234,13 +235,16 @@ def _episode_length_figure(cells: Sequence[CellStats], out: Path) -> Path | None
     for ax, (task, cs) in zip(axes.flat, panels.items(), strict=False):
         for i, c in enumerate(cs):
             t = np.arange(c.max_steps + 1)
-            k = np.searchsorted(np.asarray(c.success_steps, dtype=int), t, side="right")
-            ax.step(t, k / c.n, where="post", color=plt.get_cmap("tab10")(i % 10),
-                    linestyle=("-", "--", "-.", ":")[i % 4], linewidth=1.4,
-                    label=f"{c.label}: {c.successes}/{c.n}")
+            low = np.searchsorted(np.asarray(c.success_steps, dtype=int), t, side="right") / c.n
+            high = np.maximum(low, np.searchsorted(np.asarray(c.first_success_steps, dtype=int), t,
+                                                   side="right") / c.n)
+            color = plt.get_cmap("tab10")(i % 10)
+            ax.step(t, low, where="post", color=color, linestyle=("-", "--", "-.", ":")[i % 4],
+                    linewidth=1.4, label=f"{c.label}: {c.successes}/{c.n}")
+            ax.fill_between(t, low, high, step="post", color=color, alpha=0.15, linewidth=0)
         ax.set_title(task)
         ax.set_xlabel("episode limit T [control steps]")
-        ax.set_ylabel("success settled by T")
+        ax.set_ylabel("success rate with limit T")
         ax.set_ylim(0.0, 1.05)
         ax.grid(alpha=0.3)
         ax.legend(fontsize=6, loc="upper left")

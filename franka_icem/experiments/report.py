@@ -67,22 +67,9 @@ class CellStats:
         steps_mean: mean control steps per episode.
         steps_success_mean: mean control steps of the successful episodes.
         success_steps: the control steps of each successful episode, sorted (an episode stops
-            once its success test has held for ``settle_steps`` more steps). With the default
-            transfer alignment nothing the planner does depends on the episode limit, so
-            ``#(success_steps <= T) / n`` is the success rate the same seeds reach with limit T
-            where their success had settled by T; an episode that was inside the success test
-            at step T without having settled would count too, so it is a lower bound for T
-            below the limit and exact at the limit (:meth:`success_rate_within`).
-        wall_time_mean_s: [s] mean wall time per episode.
-        physics_steps_mean: mean physics steps the planner simulated per episode.
-        pipeline_n: pipeline-mode episodes among the n (0 in plan mode).
-        validated: of those, the ones whose export passed validation.
-        fr3_successes: of those, the ones that succeeded on the FR3 replay.
-        fr3_rate: fr3_successes / pipeline_n; fr3_ci_low, fr3_ci_high: its Wilson interval.
-        tcp_tracking_median_m: [m] median over the replayed episodes of each one's median TCP
-            tracking error; tcp_tracking_max_m: [m] the largest TCP tracking error of any.
-        fr3_reasons: FR3 failure kinds (first word of each reason) and their counts.
-        error_messages: the distinct error messages.
+            once its success test has held for ``settle_steps`` more steps).
+        first_success_steps: the step at which each episode's success test first held, sorted,
+            for every episode where it held at all (successes and failures).
         identity: the configuration shared by the cell's episodes (``config_json`` without
             seed, label, experiment and threads).
     """
@@ -124,21 +111,31 @@ class CellStats:
     fr3_reasons: Mapping[str, int] = field(default_factory=dict)
     error_messages: tuple[str, ...] = ()
     success_steps: tuple[int, ...] = ()
+    first_success_steps: tuple[int, ...] = ()
     identity: Mapping[str, Any] = field(default_factory=dict, compare=False)
 
-    def success_rate_within(self, steps: int) -> float:
-        """Success rate of the cell's seeds had the episode limit been ``steps`` control steps,
-        counting the episodes whose success had settled by then (a lower bound below
-        :attr:`max_steps`, see :attr:`success_steps`); nan for n = 0."""
+    def success_rate_within(self, steps: int) -> tuple[float, float]:
+        """Bounds on the success rate the cell's seeds reach with the episode limit ``steps``.
+
+        With the default transfer alignment nothing the planner does depends on the limit, so a
+        run limited to T steps is the first T steps of this one and succeeds iff the success test
+        holds at step T. Lower bound: the seeds whose success had settled by T (they stop there,
+        with success). Upper bound: the seeds whose success test had held at some step <= T
+        (a seed whose test first holds after T cannot succeed in T steps). At the cell's own
+        limit the lower bound is the measured rate. nan for n = 0.
+        """
         if self.n == 0:
-            return math.nan
-        return sum(s <= steps for s in self.success_steps) / self.n
+            return math.nan, math.nan
+        low = sum(s <= steps for s in self.success_steps) / self.n
+        high = sum(s <= steps for s in self.first_success_steps) / self.n
+        return low, max(low, high)
 
     def row(self) -> dict[str, Any]:
         """Flat dictionary for the aggregate CSV."""
         out = asdict(self)
         out["seeds"] = " ".join(str(s) for s in self.seeds)
         out["success_steps"] = " ".join(str(s) for s in self.success_steps)
+        out["first_success_steps"] = " ".join(str(s) for s in self.first_success_steps)
         out["fr3_reasons"] = json.dumps(dict(self.fr3_reasons), sort_keys=True)
         out["error_messages"] = json.dumps(list(self.error_messages))
         out["identity"] = json.dumps(self.identity, sort_keys=True)
@@ -209,6 +206,8 @@ def _cell(rows: Sequence[Mapping[str, str]]) -> CellStats:
         fr3_reasons=reasons,
         error_messages=tuple(dict.fromkeys(r["error"] for r in errs)),
         success_steps=tuple(sorted(int(st) for st, won in zip(steps, success, strict=True) if won)),
+        first_success_steps=tuple(sorted(int(f) for f in (_float(r.get("first_success_step", "")) for r in ok)
+                                         if math.isfinite(f))),
         identity=_identity(first),
     )
 
