@@ -26,6 +26,7 @@ from franka_icem.experiments import (
     ResultsFileError,
     RunnerConfig,
     aggregate,
+    cells_from_rows,
     experiment_from_dict,
     load_experiment,
     parse_seeds,
@@ -423,7 +424,8 @@ def _synthetic(path: Path, data: dict[str, Any], outcome: Any, mode_rows: bool =
             if status == "ok":
                 row.update(success=success, steps=20 + e.seed, wall_time_s=float(e.seed + 1),
                            physics_steps=100, final_errors_m="[0.01]", final_error_max_m=0.01,
-                           first_success_step=15 + e.seed if success else 4 if e.seed == 4 else "")
+                           first_success_step=(10 if e.seed == 9 else 15 + e.seed) if success
+                           else 4 if e.seed == 4 else "")
                 if e.mode == "pipeline":
                     row.update(validated=success, fr3_success=success and e.seed % 2 == 0,
                                tcp_tracking_median_m=0.001 * (e.seed + 1), tcp_tracking_max_m=0.004,
@@ -435,7 +437,7 @@ def _synthetic(path: Path, data: dict[str, Any], outcome: Any, mode_rows: bool =
 
 def test_aggregate_success_std_and_wilson_interval(tmp_path: Path) -> None:
     path = tmp_path / "r.csv"
-    data = {"name": "agg", "task": "push", "seeds": "0-9", "max_steps": 5,
+    data = {"name": "agg", "task": "push", "seeds": "0-9", "max_steps": 50,
             "cell": [{"planner": "icem", "label": "A"},                       # 7 / 10
                      {"planner": "cem", "label": "B", "seeds": "0-4"},        # 0 / 5
                      {"planner": "rs", "label": "C", "seeds": "0-5"}]}        # 5 / 5 + 1 error
@@ -462,13 +464,41 @@ def test_aggregate_success_std_and_wilson_interval(tmp_path: Path) -> None:
     np.testing.assert_allclose(a.steps_success_mean, np.mean([20 + s for s in wins["A"]]), atol=1e-12)
     np.testing.assert_allclose(c.wall_time_mean_s, 3.0, atol=1e-12)
     assert c.error_messages == ("PlanningError: boom",)
-    # successes of A took 20 + seed steps: 20, 21, 22, 24, 25, 27, 29, their success tests first
-    # held 5 steps earlier; B failed everywhere, seed 4 was inside its success test at step 4
-    assert a.success_steps == (20, 21, 22, 24, 25, 27, 29) and b.success_steps == ()
-    assert a.first_success_steps == (15, 16, 17, 19, 20, 22, 24) and b.first_success_steps == (4,)
-    bounds = [a.success_rate_within(t) for t in (14, 15, 20, 24, 29, 100)]
-    np.testing.assert_allclose(bounds, [(0, 0), (0, 0.1), (0.1, 0.5), (0.4, 0.7), (0.7, 0.7), (0.7, 0.7)])
+    # A's successes took 20 + seed steps and stopped after settle_steps = 5 more steps in the
+    # success test, so it held from step 15 + seed on; seed 9 had been inside it at step 10 too.
+    # B failed everywhere, and its seed 4 was inside the test at step 4.
+    assert (a.max_steps, a.settle_steps) == (50, 5)
+    assert a.success_steps == (15, 16, 17, 19, 20, 22, 24) and b.success_steps == ()
+    assert a.first_success_steps == (10, 15, 16, 17, 19, 20, 22) and b.first_success_steps == (4,)
+    bounds = [a.success_rate_within(t) for t in (9, 10, 15, 20, 24, 50)]
+    np.testing.assert_allclose(bounds, [(0, 0), (0, 0.1), (0.1, 0.2), (0.5, 0.6), (0.7, 0.7), (0.7, 0.7)])
     assert b.success_rate_within(3) == (0.0, 0.0) and b.success_rate_within(5) == (0.0, 0.2)
+
+
+def test_a_shorter_episode_limit_is_the_long_runs_prefix() -> None:
+    # success_rate_within(T) reads a T-step run off a longer one. Check it against real T-step
+    # runs of one iCEM+TL episode (here its success test held at step 6, was lost, and held again
+    # from step 32 until the episode stopped at 37, settle_steps = 5).
+    base = {"name": "limit", "task": "reach", "planner": "icem-tl", "transfer_from": "push", "seeds": "0",
+            "samples": 16, "elites": 10, "horizon": 8}
+
+    def run(limit: int) -> dict[str, Any]:
+        row = run_episode(experiment_from_dict({**base, "max_steps": limit}).episodes()[0].with_threads(1))
+        assert row["status"] == "ok", row["error"]
+        return row
+
+    long = run(40)
+    as_csv = {k: str(v).lower() if isinstance(v, bool) else str(v) for k, v in long.items()}
+    (cell,) = cells_from_rows([as_csv])
+    assert long["success"] is True and long["steps"] < 40
+    first, settled, stop = long["first_success_step"], long["steps"] - 5, long["steps"]
+    assert cell.success_steps == (settled,) and cell.first_success_steps == (first,)
+    for limit in sorted({first - 1, first, (first + settled) // 2, settled, stop}):
+        expected = (0.0, 0.0) if limit < first else (0.0, 1.0) if limit < settled else (1.0, 1.0)
+        assert cell.success_rate_within(limit) == expected
+        short = run(limit)
+        assert expected[0] <= float(short["success"]) <= expected[1], limit
+        assert short["steps"] == min(limit, stop)
 
 
 def test_wilson_interval_against_hand_computed_values() -> None:

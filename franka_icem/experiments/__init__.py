@@ -19,7 +19,7 @@ from franka_icem.experiments.grid import (
     parse_seeds,
     planner_display_name,
 )
-from franka_icem.experiments.report import CellStats, ReportResult, aggregate, write_report
+from franka_icem.experiments.report import CellStats, ReportResult, aggregate, cells_from_rows, write_report
 from franka_icem.experiments.results import (
     COLUMNS,
     ResultsFile,
@@ -57,6 +57,7 @@ __all__ = [
     "RunnerConfig",
     "aggregate",
     "available_cores",
+    "cells_from_rows",
     "episode_output_dir",
     "experiment_from_dict",
     "latest_rows",

@@ -66,8 +66,10 @@ class CellStats:
         seeds: the seeds of the n episodes.
         steps_mean: mean control steps per episode.
         steps_success_mean: mean control steps of the successful episodes.
-        success_steps: the control steps of each successful episode, sorted (an episode stops
-            once its success test has held for ``settle_steps`` more steps).
+        success_steps: for each successful episode, the step from which its success test held
+            to the end, sorted: an episode stops once the test has held on ``settle_steps + 1``
+            consecutive states, so this is ``steps - settle_steps``, or ``steps`` for one that
+            ran to ``max_steps`` (there only the last state is known to pass).
         first_success_steps: the step at which each episode's success test first held, sorted,
             for every episode where it held at all (successes and failures).
         identity: the configuration shared by the cell's episodes (``config_json`` without
@@ -119,9 +121,10 @@ class CellStats:
 
         With the default transfer alignment nothing the planner does depends on the limit, so a
         run limited to T steps is the first T steps of this one and succeeds iff the success test
-        holds at step T. Lower bound: the seeds whose success had settled by T (they stop there,
-        with success). Upper bound: the seeds whose success test had held at some step <= T
-        (a seed whose test first holds after T cannot succeed in T steps). At the cell's own
+        holds at step T. Lower bound: the seeds whose success test held from some step <= T to
+        their end (:attr:`success_steps`). Upper bound: the seeds whose success test had held at
+        some step <= T (a seed whose test first holds after T cannot succeed in T steps). They
+        differ only by seeds whose test held and was lost again before their end. At the cell's own
         limit the lower bound is the measured rate. nan for n = 0.
         """
         if self.n == 0:
@@ -205,7 +208,9 @@ def _cell(rows: Sequence[Mapping[str, str]]) -> CellStats:
         tcp_tracking_max_m=max((v for v in tcp_max if math.isfinite(v)), default=math.nan),
         fr3_reasons=reasons,
         error_messages=tuple(dict.fromkeys(r["error"] for r in errs)),
-        success_steps=tuple(sorted(int(st) for st, won in zip(steps, success, strict=True) if won)),
+        success_steps=tuple(sorted(
+            int(st) - (int(first["settle_steps"]) if st < int(first["max_steps"]) else 0)
+            for st, won in zip(steps, success, strict=True) if won)),
         first_success_steps=tuple(sorted(int(f) for f in (_float(r.get("first_success_step", "")) for r in ok)
                                          if math.isfinite(f))),
         identity=_identity(first),
