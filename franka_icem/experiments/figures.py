@@ -13,9 +13,9 @@ drawn when the results hold at least one set that fits it:
 - ``sample_size.png``, ``elite_size.png``: the samples N, the elites K; at least two values.
 - ``pipeline_success.png``: twin success, validation and FR3 success of pipeline-mode cells.
 - ``success_by_episode_length.png``: the paper's "Timesteps" axis. One panel per task with at
-  least two cells, one line per cell: the fraction of its seeds whose success had settled by
-  step T (a lower bound on a T-step run's success rate), shaded up to the fraction whose success
-  test had held by T (an upper bound), for every T up to the cell's episode limit
+  least two cells, one line per cell: the fraction of its seeds whose success test held from
+  some step <= T to their end (a lower bound on a T-step run's success rate), shaded up to the
+  fraction whose test had held by T (an upper bound), for every T up to the cell's episode limit
   (:meth:`CellStats.success_rate_within`): one run at the longest limit bounds every shorter
   one. No confidence intervals are drawn here (the bar figures and the report tables have them).
 
@@ -235,9 +235,7 @@ def _episode_length_figure(cells: Sequence[CellStats], out: Path) -> Path | None
     for ax, (task, cs) in zip(axes.flat, panels.items(), strict=False):
         for i, c in enumerate(cs):
             t = np.arange(c.max_steps + 1)
-            low = np.searchsorted(np.asarray(c.success_steps, dtype=int), t, side="right") / c.n
-            high = np.maximum(low, np.searchsorted(np.asarray(c.first_success_steps, dtype=int), t,
-                                                   side="right") / c.n)
+            low, high = np.array([c.success_rate_within(int(limit)) for limit in t]).T
             color = plt.get_cmap("tab10")(i % 10)
             ax.step(t, low, where="post", color=color, linestyle=("-", "--", "-.", ":")[i % 4],
                     linewidth=1.4, label=f"{c.label}: {c.successes}/{c.n}")

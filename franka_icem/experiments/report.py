@@ -66,6 +66,16 @@ class CellStats:
         seeds: the seeds of the n episodes.
         steps_mean: mean control steps per episode.
         steps_success_mean: mean control steps of the successful episodes.
+        wall_time_mean_s: [s] mean wall time per episode.
+        physics_steps_mean: mean physics steps the planner simulated per episode.
+        pipeline_n: pipeline-mode episodes among the n (0 in plan mode).
+        validated: of those, the ones whose export passed validation.
+        fr3_successes: of those, the ones that succeeded on the FR3 replay.
+        fr3_rate: fr3_successes / pipeline_n; fr3_ci_low, fr3_ci_high: its Wilson interval.
+        tcp_tracking_median_m: [m] median over the replayed episodes of each one's median TCP
+            tracking error; tcp_tracking_max_m: [m] the largest TCP tracking error of any.
+        fr3_reasons: FR3 failure kinds (first word of each reason) and their counts.
+        error_messages: the distinct error messages.
         success_steps: for each successful episode, the step from which its success test held
             to the end, sorted: an episode stops once the test has held on ``settle_steps + 1``
             consecutive states, so this is ``steps - settle_steps``, or ``steps`` for one that
@@ -187,6 +197,8 @@ def _cell(rows: Sequence[Mapping[str, str]]) -> CellStats:
         for kind in kinds:
             key = kind.split(":")[0]
             reasons[key] = reasons.get(key, 0) + 1
+    settle, limit = int(first["settle_steps"]), int(first["max_steps"])
+    first_success = [_float(r.get("first_success_step", "")) for r in ok]
     tcp_med = [_float(r["tcp_tracking_median_m"]) for r in replayed]
     tcp_max = [_float(r["tcp_tracking_max_m"]) for r in replayed]
     return CellStats(
@@ -194,7 +206,7 @@ def _cell(rows: Sequence[Mapping[str, str]]) -> CellStats:
         mode=first["mode"], task=first["task"], planner=first["planner"], reward=first["reward"],
         transfer_from=first["transfer_from"], samples=int(first["samples"]), elites=int(first["elites"]),
         iterations=int(first["iterations"]), horizon=int(first["horizon"]),
-        max_steps=int(first["max_steps"]), settle_steps=int(first["settle_steps"]),
+        max_steps=limit, settle_steps=settle,
         n=n, successes=k, success_rate=rate, success_std=std, ci_low=lo, ci_high=hi,
         errors=len(errs), seeds=tuple(sorted(int(r["seed"]) for r in ok)),
         steps_mean=_mean(steps),
@@ -208,11 +220,9 @@ def _cell(rows: Sequence[Mapping[str, str]]) -> CellStats:
         tcp_tracking_max_m=max((v for v in tcp_max if math.isfinite(v)), default=math.nan),
         fr3_reasons=reasons,
         error_messages=tuple(dict.fromkeys(r["error"] for r in errs)),
-        success_steps=tuple(sorted(
-            int(st) - (int(first["settle_steps"]) if st < int(first["max_steps"]) else 0)
-            for st, won in zip(steps, success, strict=True) if won)),
-        first_success_steps=tuple(sorted(int(f) for f in (_float(r.get("first_success_step", "")) for r in ok)
-                                         if math.isfinite(f))),
+        success_steps=tuple(sorted(int(st) - (settle if st < limit else 0)
+                                   for st, won in zip(steps, success, strict=True) if won)),
+        first_success_steps=tuple(sorted(int(f) for f in first_success if math.isfinite(f))),
         identity=_identity(first),
     )
 
