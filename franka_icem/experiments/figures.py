@@ -155,13 +155,21 @@ def _bars(ax: Any, x: float, width: float, value: float, lo: float, hi: float, n
     ax.text(x, top + 0.02, f"n={n}", ha="center", va="bottom", fontsize=7, rotation=90)
 
 
-def _grouped(path: Path, title: str, group_names: Sequence[str],
-             bars: Sequence[Sequence[tuple[str, float, float, float, int]]], ylabel: str) -> Path:
-    """Grouped bar chart; ``bars[g]`` = (series, value, ci_low, ci_high, n) of group g."""
+def _pyplot() -> Any:
+    """matplotlib.pyplot on the offscreen Agg backend (imported on first use: reports without
+    figures do not need matplotlib)."""
     import matplotlib
 
     matplotlib.use("Agg")
     import matplotlib.pyplot as plt
+
+    return plt
+
+
+def _grouped(path: Path, title: str, group_names: Sequence[str],
+             bars: Sequence[Sequence[tuple[str, float, float, float, int]]], ylabel: str) -> Path:
+    """Grouped bar chart; ``bars[g]`` = (series, value, ci_low, ci_high, n) of group g."""
+    plt = _pyplot()
 
     series = list(dict.fromkeys(name for group in bars for name, *_ in group))
     colors = {name: plt.get_cmap("tab10")(i % 10) for i, name in enumerate(series)}
@@ -223,10 +231,7 @@ def _episode_length_figure(cells: Sequence[CellStats], out: Path) -> Path | None
     panels = {task: cs for task, cs in by_task.items() if len(cs) >= 2}
     if not panels:
         return None
-    import matplotlib
-
-    matplotlib.use("Agg")
-    import matplotlib.pyplot as plt
+    plt = _pyplot()
     import numpy as np
 
     cols = min(3, len(panels))

@@ -198,7 +198,7 @@ def _cell(rows: Sequence[Mapping[str, str]]) -> CellStats:
             key = kind.split(":")[0]
             reasons[key] = reasons.get(key, 0) + 1
     settle, limit = int(first["settle_steps"]), int(first["max_steps"])
-    first_success = [_float(r.get("first_success_step", "")) for r in ok]
+    first_success = [_float(r["first_success_step"]) for r in ok]
     tcp_med = [_float(r["tcp_tracking_median_m"]) for r in replayed]
     tcp_max = [_float(r["tcp_tracking_max_m"]) for r in replayed]
     return CellStats(
