@@ -97,12 +97,15 @@ class JointPath:
         gripper_actions: the Franka Hand calls between segments.
         initial_gripper_width: finger opening [m] at the start.
         metadata: provenance (source plan hash, IK backend and settings, tracking report).
+        plan_dt: [s] control period of the plan the path follows (``plan_index`` times it is
+            the twin's time of a waypoint); None for a path without plan timing.
     """
 
     segments: tuple[PathSegment, ...]
     gripper_actions: tuple[GripperAction, ...]
     initial_gripper_width: float = 0.08
     metadata: dict[str, Any] = field(default_factory=dict)
+    plan_dt: float | None = None
 
     def __post_init__(self) -> None:
         if not self.segments:
@@ -112,6 +115,8 @@ class JointPath:
             raise TrajectoryFormatError(
                 f"{n} segments need {n - 1} or {n} gripper actions, got {len(self.gripper_actions)}"
             )
+        if self.plan_dt is not None and not (np.isfinite(self.plan_dt) and self.plan_dt > 0.0):
+            raise TrajectoryFormatError(f"plan_dt must be a positive number of seconds, got {self.plan_dt!r}")
 
     def to_dict(self) -> dict[str, Any]:
         """JSON-ready dictionary (the on-disk format)."""
@@ -121,6 +126,7 @@ class JointPath:
             "segments": [seg.to_dict() for seg in self.segments],
             "gripper_actions": [g.to_dict() for g in self.gripper_actions],
             "metadata": self.metadata,
+            "plan_dt": self.plan_dt,
         }
 
     @classmethod
@@ -141,6 +147,7 @@ class JointPath:
                 gripper_actions=tuple(GripperAction.from_dict(g) for g in data["gripper_actions"]),
                 initial_gripper_width=float(data.get("initial_gripper_width", 0.08)),
                 metadata=dict(data.get("metadata", {})),
+                plan_dt=None if data.get("plan_dt") is None else float(data["plan_dt"]),
             )
         except KeyError as exc:
             raise TrajectoryFormatError(f"joint path is missing the field {exc.args[0]!r}") from exc

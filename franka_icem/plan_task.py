@@ -108,6 +108,12 @@ class TaskPlanConfig:
         record_transfer: record per-step elites to build a transfer library.
         settle_steps: after the first success, keep planning until success has held for this
             many further consecutive steps (objects pulled further in and at rest).
+        rest_time: [s] after the last planned step the twin brings the TCP to rest and holds
+            still this long more, and the plan succeeds only if the task's success test holds
+            then: the FR3 replay judges the same way (``ReplayConfig.settle_time``), so a
+            puck that slides on past its goal or a block that topples is no twin success.
+            These steps are part of the plan (``metadata["rest_steps"]``). 0: judge at the
+            last planned step.
         planner_seed: seed of the planner's random numbers (None: ``seed``); another planner
             seed is another plan for the same episode.
     """
@@ -122,6 +128,7 @@ class TaskPlanConfig:
     max_steps: int | None = None
     record_transfer: bool = False
     settle_steps: int = 5
+    rest_time: float = 0.5
     planner_seed: int | None = None
 
     def resolved(self) -> TaskPlanConfig:
@@ -142,6 +149,8 @@ class TaskPlanConfig:
             )
         if self.settle_steps < 0:
             raise ConfigError(f"settle_steps must be >= 0, got {self.settle_steps}")
+        if not (np.isfinite(self.rest_time) and 0.0 <= self.rest_time <= 5.0):
+            raise ConfigError(f"rest_time must be a number of seconds in [0, 5], got {self.rest_time!r}")
         if self.max_steps is not None and self.max_steps < 1:
             raise ConfigError(f"max_steps must be >= 1, got {self.max_steps}")
         return TaskPlanConfig(
@@ -155,6 +164,7 @@ class TaskPlanConfig:
             max_steps=self.max_steps if self.max_steps is not None else d.max_steps,
             record_transfer=self.record_transfer,
             settle_steps=self.settle_steps,
+            rest_time=self.rest_time,
             planner_seed=self.planner_seed,
         )
 
@@ -179,7 +189,11 @@ class PlanResult:
 
 def twin_workspace(cfg: TwinConfig) -> dict[str, Any]:
     """What must match for action sequences to transfer between two twins."""
+    ph = cfg.physics
+    motion: dict[str, Any] = ({"tcp_max_speed": list(ph.tcp_max_speed), "tcp_max_accel": list(ph.tcp_max_accel)}
+                              if ph.tcp_limits else {})
     return {
+        **motion,
         "action_scale": cfg.physics.action_scale,
         "control_dt": cfg.physics.control_dt,
         "gripper_mode": cfg.physics.gripper_mode,
@@ -211,6 +225,10 @@ def make_twin_problem(env: TwinEnv, task: Task, episode: Episode, reward: str) -
     )
 
 
+_MAX_STOP_STEPS = 25
+"""Control steps (1 s) the twin may take to bring a moving TCP to rest after the plan."""
+
+
 class _TwinSystem:
     """The twin's own MjData as the MPC system; records the executed TCP path."""
 
@@ -237,6 +255,30 @@ class _TwinSystem:
 
     def is_success(self) -> bool:
         return bool(self.task.success(self.env.state(), self.episode))
+
+    def come_to_rest(self, gripper: float, rest_time: float) -> Array:
+        """Hold still after the last planned step, as the FR3 does after the trajectory.
+
+        Zero TCP motion is requested (the twin decelerates within its limits) with the gripper
+        command ``gripper``, until the TCP is at rest, then for ``rest_time`` more (the FR3
+        replay's ``settle_time``); the steps are recorded like planned ones.
+
+        Returns:
+            (k, 4) the actions stepped.
+        """
+        action = np.array([0.0, 0.0, 0.0, gripper])
+        env = self.env
+        rest = env.gripper_settle_speed
+        steps: list[Array] = []
+        for _ in range(_MAX_STOP_STEPS):
+            if np.linalg.norm(env.data.qvel[env.slide_dof_idx]) < rest:
+                break
+            self.step(action)
+            steps.append(action)
+        for _ in range(int(np.ceil(rest_time / env.control_dt - 1e-9))):
+            self.step(action)
+            steps.append(action)
+        return np.asarray(steps, dtype=np.float64).reshape(-1, 4)
 
 
 def _jsonable(value: Any) -> Any:
@@ -300,6 +342,11 @@ def plan_task(
     result = run_mpc(system, planner, max_steps, progress=progress, recorder=recorder,
                      settle_steps=req.settle_steps, hold_while_settling=(3,))
     wall = time.perf_counter() - t0
+    # the FR3 stops after the trajectory and is judged 0.5 s later: the twin does the same
+    last_gripper = float(result.actions[-1, 3]) if result.steps else 1.0
+    tail = system.come_to_rest(last_gripper, req.rest_time) if req.rest_time > 0.0 else np.zeros((0, 4))
+    actions = np.concatenate([result.actions, tail])
+    success = system.is_success() if req.rest_time > 0.0 else result.success
 
     final = env.state()
     if episode.n_objects:
@@ -320,6 +367,8 @@ def plan_task(
         "workspace": workspace,
         "episode": episode.to_dict(),
         "steps": result.steps,
+        "rest_steps": int(tail.shape[0]),
+        "success_before_rest": result.success,
         "final_object_error": final_errors.tolist(),
         "max_steps": max_steps,
         "wall_time_s": wall,
@@ -332,19 +381,20 @@ def plan_task(
         tcp=np.asarray(system.tcp),
         # with the blocking hand, the command the twin applied (a command issued while the hand
         # was busy never reached it): each change is one hand call, as the FR3 will make it
-        gripper=np.asarray(system.applied) if env.gripper_blocking else result.actions[:, 3],
+        gripper=(np.asarray(system.applied) if env.gripper_blocking or env.gripper_closed
+                 else actions[:, 3]),
         gripper_width=np.asarray(system.width),
-        actions=result.actions,
+        actions=actions,
         dt=env.control_dt,
         task=req.task,
-        success=result.success,
+        success=success,
         metadata=metadata,
         objects=np.asarray(system.objects) if episode.n_objects else None,
     )
     lib = None
     if recorder is not None and len(recorder):
         lib = recorder.library(
-            req.task, workspace, result.success,
+            req.task, workspace, success,
             {"seed": req.seed, "planner": req.planner, "reward": req.reward,
              "planner_config": req.config.to_dict(), "software": software_versions()},
         )

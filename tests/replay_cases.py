@@ -144,12 +144,13 @@ def scripted_twin_plan(task: str, seed: int, max_steps: int | None = None) -> Ca
     env = TwinEnv(cfg)
     ep = env.reset(seed)
     policy = scripted_policy(task, cfg, ep)
-    tcp, width, actions = [env.tcp], [env.finger_width], []
+    tcp, width, actions, applied = [env.tcp], [env.finger_width], [], []
     limit = max_steps or 3 * env.task.default_episode_length
     for _ in range(limit):
         a = policy(env.state())
         env.step(a)
         actions.append(a)
+        applied.append(env.gripper_command)
         tcp.append(env.tcp)
         width.append(env.finger_width)
         if env.success() and getattr(policy, "index", ep.n_objects) >= ep.n_objects:
@@ -163,5 +164,5 @@ def scripted_twin_plan(task: str, seed: int, max_steps: int | None = None) -> Ca
         "twin": json.loads(json.dumps(dataclasses.asdict(cfg), default=str)),
         "episode": ep.to_dict(),
     }
-    return CartesianPlan(tcp=np.array(tcp), gripper=acts[:, 3], gripper_width=np.array(width), actions=acts,
+    return CartesianPlan(tcp=np.array(tcp), gripper=np.array(applied), gripper_width=np.array(width), actions=acts,
                          dt=env.control_dt, task=task, success=env.success(), metadata=meta)

@@ -27,49 +27,129 @@ def test_attributes(env: TwinEnv) -> None:
     assert env.object_qpos_idx.shape == (2, 7) and env.object_dof_idx.shape == (2, 6)
 
 
-def test_action_to_ctrl_fetch_convention(env: TwinEnv) -> None:
+def _variant(task: str = "stack", **physics: object) -> TwinEnv:
+    cfg = default_twin(task)
+    return TwinEnv(dataclasses.replace(cfg, physics=dataclasses.replace(cfg.physics, **physics)))
+
+
+@pytest.fixture(scope="module")
+def free_hand() -> TwinEnv:
+    """The stack twin whose hand may close on nothing (to test the gripper mapping alone)."""
+    return _variant(grasp_needs_object=False)
+
+
+def test_action_to_ctrl_fetch_convention(free_hand: TwinEnv) -> None:
+    env = free_hand
     env.reset(0)
     q, v, c0 = env.data.qpos.copy(), env.data.qvel.copy(), env.data.ctrl.copy()
-    tcp = env.tcp
 
     def a2c(action: list[float], qpos: np.ndarray = q, ctrl: np.ndarray = c0) -> np.ndarray:
         return env.action_to_ctrl(qpos, v, ctrl, np.array(action))
 
-    ctrl = a2c([1.0, -0.5, 0.2, 0.05])
-    assert_allclose(ctrl[env.slide_ctrl_idx], tcp + 0.05 * np.array([1.0, -0.5, 0.2]), atol=1e-15)
     assert env.gripper_binary  # default: any a[3] > 0 opens fully, as the FR3 export does
-    assert ctrl[env.gripper_ctrl_idx] == 0.08
+    assert a2c([1.0, -0.5, 0.2, 0.05])[env.gripper_ctrl_idx] == 0.08
     assert a2c([0, 0, 0, 1e-6])[env.gripper_ctrl_idx] == 0.08
     for a3 in (0.0, -0.3, -1.0):  # any a[3] <= 0 closes fully
         assert a2c([0, 0, 0, a3])[env.gripper_ctrl_idx] == 0.0
     assert a2c([0, 0, 0, 5.0])[env.gripper_ctrl_idx] == 0.08
     # proportional mode: 0.08 * clip(gain * a[3], 0, 1)
-    cfg = default_twin("push")
-    prop = TwinEnv(dataclasses.replace(cfg, physics=dataclasses.replace(
-        cfg.physics, gripper_mode="proportional", gripper_gain=4.0)))
+    prop = _variant("push", gripper_mode="proportional", gripper_gain=4.0)
     prop.reset(0)
     d = prop.data
     width = prop.action_to_ctrl(d.qpos, d.qvel, d.ctrl, np.array([0, 0, 0, 0.05]))[prop.gripper_ctrl_idx]
     assert_allclose(width, 0.016, atol=1e-15)
-    # targets are clipped to the workspace, actions to [-1, 1]
-    q_edge = q.copy()
+    # closed mode (Fetch's block_gripper): the fingers stay closed whatever a[3] says
+    push = TwinEnv(default_twin("push"))
+    push.reset(0)
+    assert push.gripper_closed and push.finger_width == 0.0
+    d = push.data
+    assert push.action_to_ctrl(d.qpos, d.qvel, d.ctrl, np.array([0, 0, 0, 1.0]))[push.gripper_ctrl_idx] == 0.0
+
+
+def test_prototype_position_servo_targets() -> None:
+    """tcp_limits off: slide targets are the current TCP + 0.05 a[:3], clipped to the workspace."""
+    env = _variant(tcp_limits=False)
+    env.reset(0)
+    d = env.data
+    ctrl = env.action_to_ctrl(d.qpos, d.qvel, d.ctrl, np.array([1.0, -0.5, 0.2, 1.0]))
+    assert_allclose(ctrl[env.slide_ctrl_idx], env.tcp + 0.05 * np.array([1.0, -0.5, 0.2]), atol=1e-15)
+    q_edge = d.qpos.copy()
     q_edge[env.slide_qpos_idx] = env.bounds_high - 0.01
-    c = a2c([3.0, 3.0, 3.0, 1.0], qpos=q_edge)
+    c = env.action_to_ctrl(q_edge, d.qvel, d.ctrl, np.array([3.0, 3.0, 3.0, 1.0]))
     assert_allclose(c[env.slide_ctrl_idx], env.bounds_high, atol=0)
 
 
-def test_blocking_hand_holds_the_arm_while_the_fingers_move(env: TwinEnv) -> None:
+def test_commanded_velocity_stays_inside_the_fr3_bounds(env: TwinEnv) -> None:
+    """Each step the commanded TCP velocity keeps to the speed ellipsoid, changes by at most the
+    acceleration ellipsoid times the control period, and can stop at the workspace bounds."""
+    rng = np.random.default_rng(1)
+    vmax, a = env.tcp_max_speed, env.tcp_max_accel
+    dv_max = a * env.control_dt
+    v_prev = rng.uniform(-1.0, 1.0, size=(500, 3)) * vmax / np.sqrt(3.0)
+    request = rng.uniform(-3.0, 3.0, size=(500, 3))
+    centre = np.broadcast_to(0.5 * (env.bounds_low + env.bounds_high), (500, 3))
+    v = env.commanded_velocity(centre, v_prev, request)  # far from the bounds: nothing to brake for
+    assert np.all(np.linalg.norm(v / vmax, axis=1) <= 1.0 + 1e-12)
+    assert np.all(np.linalg.norm((v - v_prev) / dv_max, axis=1) <= 1.0 + 1e-12)
+    # anywhere: never faster towards a bound than lets the TCP stop there
+    tcp = rng.uniform(env.bounds_low, env.bounds_high, size=(500, 3))
+    v = env.commanded_velocity(tcp, v_prev, request)
+    room_hi, room_lo = env.bounds_high - tcp, tcp - env.bounds_low
+    assert np.all(v <= np.sqrt(2 * a * room_hi) + 1e-12) and np.all(-v <= np.sqrt(2 * a * room_lo) + 1e-12)
+    # a small request from rest is met exactly, in its direction
+    small = np.array([[0.01, -0.02, 0.005]])
+    assert_allclose(env.commanded_velocity(centre[:1], np.zeros((1, 3)), small), small, atol=1e-15)
+
+
+def test_twin_tcp_moves_only_as_the_fr3_can(env: TwinEnv) -> None:
+    """Stepped with full actions, reversals included, the TCP keeps under the speed bound and its
+    acceleration averaged over two control steps under the acceleration bound (x: 0.55 m/s,
+    2 m/s^2), where the prototype servo reached 0.83 m/s and 74 m/s^2. (Over one step the
+    servo's catching up after a reversal reaches 1.6 times the bound.)"""
+    env.reset(0)
+    m, d = env.model, env.data
+    vx, v_step = [], [0.0]
+    for k in range(30):
+        a = np.array([1.0 if (k // 8) % 2 == 0 else -1.0, 0.0, 0.0, 1.0])
+        d.ctrl[:] = env.action_to_ctrl(d.qpos, d.qvel, d.ctrl, a)
+        for _ in range(env.substeps):
+            mujoco.mj_step(m, d)
+            vx.append(d.qvel[env.slide_dof_idx[0]])
+        v_step.append(d.qvel[env.slide_dof_idx[0]])
+    v = np.array(v_step)
+    assert max(np.abs(vx)) <= env.tcp_max_speed[0] * 1.02
+    assert np.max(np.abs(v[2:] - v[:-2])) / (2 * env.control_dt) <= env.tcp_max_accel[0] * 1.1
+    assert np.max(np.abs(np.diff(v))) / env.control_dt <= env.tcp_max_accel[0] * 1.7
+
+
+def test_the_hand_closes_only_around_an_object(env: TwinEnv) -> None:
+    """grasp_needs_object: a close command with nothing between the fingers never reaches them
+    (no hand call that grasps nothing); with a block between them it does."""
+    ep = env.reset(0)
+    d = env.data
+    close = np.array([0.0, 0.0, 0.0, -1.0])
+    assert not env.object_between_fingers(d.qpos)
+    assert env.action_to_ctrl(d.qpos, d.qvel, d.ctrl, close)[env.gripper_ctrl_idx] == 0.08
+    q = d.qpos.copy()
+    q[env.slide_qpos_idx] = ep.object_start[0, :3] + np.array([0.0, 0.0, 0.005])
+    assert env.object_between_fingers(q)
+    assert env.action_to_ctrl(q, d.qvel, d.ctrl, close)[env.gripper_ctrl_idx] == 0.0
+    q[env.slide_qpos_idx] = ep.object_start[0, :3] + np.array([0.0, 0.07, 0.0])  # beside it
+    assert not env.object_between_fingers(q)
+
+
+def test_blocking_hand_holds_the_arm_while_the_fingers_move(free_hand: TwinEnv) -> None:
+    env = free_hand
     env.reset(0)
     assert env.gripper_blocking  # default in binary mode
     d = env.data
     up = np.array([0.0, 0.0, 1.0, 1.0])
-    # the command changes (open -> close): a[:3] is ignored, the targets hold the current TCP
+    # the command changes (open -> close): a[:3] is ignored, no velocity is commanded
     close = np.array([0.0, 0.0, 1.0, -1.0])
     ctrl = env.action_to_ctrl(d.qpos, d.qvel, d.ctrl, close)
-    assert_allclose(ctrl[env.slide_ctrl_idx], env.tcp, atol=0)
-    # the same command as before moves the arm
-    assert_allclose(env.action_to_ctrl(d.qpos, d.qvel, d.ctrl, up)[env.slide_ctrl_idx],
-                    env.tcp + np.array([0, 0, 0.05]), atol=1e-15)
+    assert_allclose(ctrl[env.slide_ctrl_idx], 0.0, atol=0)
+    # the same command as before moves the arm up
+    assert env.action_to_ctrl(d.qpos, d.qvel, d.ctrl, up)[env.slide_ctrl_idx][2] > 0.0
     # stepping: the TCP stays put until the fingers have closed, then rises
     start = env.tcp
     held = 0
@@ -82,37 +162,42 @@ def test_blocking_hand_holds_the_arm_while_the_fingers_move(env: TwinEnv) -> Non
             break
     assert 2 <= held <= 8, held  # the fingers take a few 40 ms steps to close
     assert env.finger_width < 0.005  # closed on nothing
-    assert np.linalg.norm(env.tcp[:2] - start[:2]) < 1e-3 and env.tcp[2] > start[2] + 0.01
-    # opening blocks the same way: the rising arm coasts to rest (a few mm), not 3 x 29 mm
+    assert np.linalg.norm(env.tcp[:2] - start[:2]) < 1e-3 and env.tcp[2] > start[2] + 0.002
+    # opening blocks the same way: the rising arm coasts to rest (a few mm)
     before = env.tcp
     for _ in range(3):
         env.step(up)
-    assert np.linalg.norm(env.tcp - before) < 5e-3
+    assert np.linalg.norm(env.tcp - before) < 8e-3
     # a moving arm comes to rest before the new command reaches the fingers
-    for _ in range(4):
+    for _ in range(6):
         env.step(np.array([0.0, 0.0, -1.0, 1.0]))
     assert np.linalg.norm(env.data.qvel[env.slide_dof_idx]) > 0.1
     width = env.finger_width
+    v_before = np.linalg.norm(d.ctrl[env.slide_ctrl_idx])
     ctrl = env.action_to_ctrl(d.qpos, d.qvel, d.ctrl, close)
-    assert ctrl[env.gripper_ctrl_idx] == 0.08 and np.all(ctrl[env.slide_ctrl_idx] == env.tcp)
+    assert ctrl[env.gripper_ctrl_idx] == 0.08 and np.linalg.norm(ctrl[env.slide_ctrl_idx]) < v_before
     env.step(close)
     assert env.finger_width == pytest.approx(width, abs=1e-3)  # not started yet
-    for _ in range(3):
+    closing_speeds = []
+    for _ in range(15):
+        before = env.finger_width
         env.step(close)
-    assert env.finger_width < 0.02 and np.linalg.norm(env.data.qvel[env.slide_dof_idx]) < 0.01
+        if env.finger_width < before - 1e-4:  # the fingers moved in this step
+            closing_speeds.append(float(np.linalg.norm(env.data.qvel[env.slide_dof_idx])))
+    assert env.finger_width < 0.005 and closing_speeds and max(closing_speeds) < 0.01
     # switched off: the arm moves on the step the command changes
-    cfg = default_twin("stack")
-    free = TwinEnv(dataclasses.replace(cfg, physics=dataclasses.replace(cfg.physics, gripper_blocking=False)))
+    free = _variant(gripper_blocking=False, grasp_needs_object=False)
     free.reset(0)
     assert not free.gripper_blocking
     z = free.tcp[2]
     free.step(close)
-    assert free.tcp[2] > z + 0.01
+    assert free.tcp[2] > z + 0.002
 
 
-def test_a_hand_call_runs_to_completion(env: TwinEnv) -> None:
+def test_a_hand_call_runs_to_completion(free_hand: TwinEnv) -> None:
     """A command issued while the fingers still move never reaches them (libfranka's hand
     calls block): close, then 'open' at once, closes fully and only then opens."""
+    env = free_hand
     env.reset(0)
     assert env.gripper_command == 1.0
     env.step(np.array([0.0, 0.0, 0.0, -1.0]))  # at rest: the close starts
@@ -145,7 +230,7 @@ def test_action_to_ctrl_vectorised(env: TwinEnv) -> None:
         for j in range(5):
             one = env.action_to_ctrl(q[i, j], v[i, j], c[i, j], a[i, j])
             assert_allclose(batch[i, j], one, atol=0)
-            blocked += bool(np.all(one[env.slide_ctrl_idx] == q[i, j, env.slide_qpos_idx]))
+            blocked += bool(np.all(one[env.slide_ctrl_idx] == 0.0))
     assert 0 < blocked < 30
 
 

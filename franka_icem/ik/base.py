@@ -67,7 +67,9 @@ class IKBackend(Protocol):
         """(7,) [rad] the current configuration (a copy)."""
         ...
 
-    def solve(self, position: Array, rotation: Array, avoid_obstacles: bool = True) -> IKStep:
+    def solve(
+        self, position: Array, rotation: Array, avoid_obstacles: bool = True, min_iterations: int = 0,
+    ) -> IKStep:
         """Iterate from the current configuration towards the TCP pose until it is reached
         (``config.convergence`` of the tolerances) or ``config.max_iterations`` have run.
 
@@ -78,6 +80,8 @@ class IKBackend(Protocol):
             rotation: (3, 3) target TCP orientation in the base frame.
             avoid_obstacles: whether the obstacle constraint is active (off only where the
                 iterations themselves are not executed, e.g. when seeking the first pose).
+            min_iterations: iterations that run even once the target is reached, so the
+                posture task settles the null space (only where they are not executed).
 
         Raises:
             IKError: if the solver finds no step.

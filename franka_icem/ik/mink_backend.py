@@ -189,7 +189,9 @@ class MinkBackend:
         """(7,) [rad] the current arm configuration."""
         return np.asarray(self.configuration.q[self._qadr], dtype=np.float64).copy()
 
-    def solve(self, position: Array, rotation: Array, avoid_obstacles: bool = True) -> IKStep:
+    def solve(
+        self, position: Array, rotation: Array, avoid_obstacles: bool = True, min_iterations: int = 0,
+    ) -> IKStep:
         """Iterate towards the TCP pose (see :class:`~franka_icem.ik.base.IKBackend`).
 
         Raises:
@@ -206,7 +208,7 @@ class MinkBackend:
         it = 0
         # a target already within the convergence band is not chased: plan jitter below it would
         # otherwise drive large joint motion near singular configurations
-        while (pos_err > tol_p or rot_err > tol_r) and it < cfg.max_iterations:
+        while (pos_err > tol_p or rot_err > tol_r or it < min_iterations) and it < cfg.max_iterations:
             it += 1
             try:
                 v = mink.solve_ik(

@@ -237,7 +237,9 @@ class PlacoBackend:
         """(7,) [rad] the current arm configuration."""
         return np.array([self.robot.get_joint(n) for n in self._joints], dtype=np.float64)
 
-    def solve(self, position: Array, rotation: Array, avoid_obstacles: bool = True) -> IKStep:
+    def solve(
+        self, position: Array, rotation: Array, avoid_obstacles: bool = True, min_iterations: int = 0,
+    ) -> IKStep:
         """Iterate towards the TCP pose (see :class:`~franka_icem.ik.base.IKBackend`).
 
         Raises:
@@ -259,7 +261,7 @@ class PlacoBackend:
         if self.collision is not None:
             self.collision.configure("obstacles", "hard" if avoid_obstacles else "soft",
                                      1.0 if avoid_obstacles else 0.0)
-        while (pos_err > tol_p or rot_err > tol_r) and it < cfg.max_iterations:
+        while (pos_err > tol_p or rot_err > tol_r or it < min_iterations) and it < cfg.max_iterations:
             it += 1
             try:
                 self.solver.solve(True)

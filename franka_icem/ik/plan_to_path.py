@@ -61,8 +61,10 @@ TCP_TO_FLANGE_FRAME = 0.107 + 0.1034
 """[m] TCP to the joint 7 frame origin along the hand axis (flange d + TCP offset)."""
 MAX_WRIST_REACH = float(np.hypot(0.316, 0.0825) + np.hypot(0.384, 0.0825) + 0.088)
 """[m] largest distance from the shoulder to the joint 7 frame origin (DH: links 3, 5 and a7)."""
-_START_ROUNDS = 40
+_START_ROUNDS = 200
 """Solver calls (each up to ``max_iterations`` iterations) allowed to reach the first pose."""
+_POSTURE_SETTLED = 1e-4
+"""[rad] largest joint change of one solver call at the first pose once the posture has settled."""
 _LINE_STEP = 0.02
 """[rad] largest joint step between the collision-checked samples of the start move."""
 _LIMIT_SLACK = 1e-6
@@ -310,13 +312,25 @@ def _track_segment(
 
 
 def _reach_first_pose(backend: IKBackend, target: Array, rotation: Array, config: IKConfig) -> Array:
-    for _ in range(_START_ROUNDS):  # these iterations are not executed: no obstacle constraint
+    """The configuration at the plan's first pose, with the posture task settled too.
+
+    These iterations are not executed (the start move is a straight joint-space move to their
+    result), so they run without the obstacle constraint, and they go on until the null space has
+    settled: otherwise the first follow segment would spend its first waypoints swinging joints
+    1, 3, 5 and 7 towards the posture at up to 3 rad/s while the TCP barely moves, which the plan's
+    timing cannot carry.
+    """
+    q_prev = backend.q
+    for _ in range(_START_ROUNDS):
         try:
-            step = backend.solve(target, rotation, avoid_obstacles=False)
+            step = backend.solve(target, rotation, avoid_obstacles=False,
+                                 min_iterations=config.max_iterations)
         except IKError as exc:
             raise TrackingError(f"plan waypoint 0: target {np.round(target, 4).tolist()} m: {exc}",
                                 waypoint=0) from exc
-        if step.iterations < config.max_iterations:  # converged (or was already there)
+        settled = float(np.max(np.abs(step.q - q_prev))) < _POSTURE_SETTLED
+        q_prev = step.q
+        if settled:  # converged, null space too
             break
     if step.position_error > config.tolerance_pos or step.orientation_error > config.tolerance_rot:
         lo, hi = config.joint_bounds()
@@ -496,4 +510,4 @@ def plan_to_joint_path(
                 np.rad2deg(report.max_orientation_error), metadata["ik"]["wall_time_s"])
     return JointPath(segments=tuple(segments), gripper_actions=tuple(actions),
                      initial_gripper_width=float(np.clip(plan.gripper_width[0], 0.0, HAND_MAX_WIDTH)),
-                     metadata=metadata)
+                     metadata=metadata, plan_dt=float(plan.dt))

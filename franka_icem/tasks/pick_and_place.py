@@ -15,4 +15,4 @@ class PickAndPlaceTask(SingleObjectTask):
 
     name: ClassVar[str] = "pick_and_place"
     description: ClassVar[str] = "pick a block and place it at a goal (half of the goals in the air)"
-    default_episode_length: ClassVar[int] = 50
+    default_episode_length: ClassVar[int] = 100

@@ -14,4 +14,4 @@ class PushTask(SingleObjectTask):
 
     name: ClassVar[str] = "push"
     description: ClassVar[str] = "push a block across the table to a goal on the table"
-    default_episode_length: ClassVar[int] = 50
+    default_episode_length: ClassVar[int] = 100

@@ -39,6 +39,8 @@ CLOSED_FINGERS_HALF = (0.011, 0.0265)
 pointing down): the pushing surface."""
 OPEN = 1.0
 CLOSE = -1.0
+BRAKE_FRACTION = 0.7
+"""Fraction of the twin's TCP acceleration bound the scripted policies brake with."""
 
 
 class ScriptedPolicy:
@@ -53,13 +55,23 @@ class ScriptedPolicy:
         self.cfg = cfg
         self.episode = episode
         self.scale = cfg.physics.action_scale
+        self.dt = cfg.physics.control_dt
         self.low = np.array(cfg.gripper.bounds_low)
         self.high = np.array(cfg.gripper.bounds_high)
+        # with the twin's TCP limits, ask for no more speed than lets the TCP stop at the target
+        self.brake_accel = (BRAKE_FRACTION * np.array(cfg.physics.tcp_max_accel)
+                            if cfg.physics.tcp_limits else None)
 
     def move(self, tcp: Array, target: Array, grip: float, max_step: float = 1.0) -> Array:
         """Action that moves the TCP towards ``target`` (clipped to the workspace)."""
         target = np.clip(target, self.low, self.high)
-        a = np.clip((target - tcp) / self.scale, -max_step, max_step)
+        delta = target - tcp
+        if self.brake_accel is not None:
+            # half the gap per step: the servo lags its commanded velocity by about a third of
+            # a step, so asking for the whole gap overshoots
+            speed = np.minimum(0.5 * np.abs(delta) / self.dt, np.sqrt(2.0 * self.brake_accel * np.abs(delta)))
+            delta = np.sign(delta) * speed * self.dt
+        a = np.clip(delta / self.scale, -max_step, max_step)
         return np.array([a[0], a[1], a[2], grip])
 
     def __call__(self, state: StateBatch) -> Array:

@@ -15,5 +15,5 @@ class SlideTask(SingleObjectTask):
 
     name: ClassVar[str] = "slide"
     description: ClassVar[str] = "slide a puck over a low-friction table to a goal ~0.4 m further on"
-    default_episode_length: ClassVar[int] = 50
+    default_episode_length: ClassVar[int] = 100
     goals_in_workspace: ClassVar[bool] = False

@@ -36,10 +36,32 @@ class RetimeConfig:
       them; the jerk filter keeps velocity and acceleration within what toppra planned and
       enforces the jerk limit.
 
+    Two timings of a ``"follow"`` segment (``timing``):
+
+    * ``"plan"`` (default): the plan's own timing. The arm moves along the path as fast as the
+      twin's TCP did at every instant, slowed down only where the envelope requires it
+      (:func:`~franka_icem.timing.toppra_segment.plan_timed_reference`; planning limits:
+      ``plan_speed_scale`` / ``plan_accel_scale`` of the envelope). Dynamic contact (a push, a
+      slide, an object set down while moving) then happens at the twin's speed, so what
+      succeeded in the twin succeeds on the FR3. Needs a path that knows its plan timing
+      (``JointPath.plan_dt``); a path without one is timed as ``"optimal"``.
+    * ``"optimal"``: the fastest timing of the path alone at ``speed_scale`` / ``accel_scale``
+      of the envelope (half by default), the export's only timing before plan timing. Conservative in
+      peak speed, but a pushed or slid object leaves the hand at another speed than in the twin.
+
     Attributes:
+        timing: ``"plan"`` or ``"optimal"`` (see above).
+        plan_speed: largest fraction (0, 1] of the plan's speed in ``"plan"`` timing (0.5: the
+            whole plan at half speed, where the task allows it).
+        plan_speed_scale: fraction (0, 1] of the envelope's velocity limits ``"plan"`` timing
+            plans with.
+        plan_accel_scale: fraction (0, 1] of the envelope's acceleration limits ``"plan"``
+            timing plans with.
+        plan_grid_period: [s of plan time] toppra gridpoint spacing in ``"plan"`` timing.
         speed_scale: fraction (0, 1] of the envelope's velocity limits (including the
-            position-dependent limit) used for planning.
-        accel_scale: fraction (0, 1] of the envelope's acceleration limits used for planning.
+            position-dependent limit) used for planning (``"optimal"`` timing).
+        accel_scale: fraction (0, 1] of the envelope's acceleration limits used for planning
+            (``"optimal"`` timing).
         jerk_scale: fraction (0, 1] of the envelope's jerk limit; this is the jerk limit that
             the jerk filter and the ruckig moves enforce exactly at the samples.
         margin: safety factor (0, 1] of the envelope (see :meth:`FR3Limits.with_margin`).
@@ -60,6 +82,11 @@ class RetimeConfig:
             line, so it must be the path the IK checked).
     """
 
+    timing: str = "plan"
+    plan_speed: float = 1.0
+    plan_speed_scale: float = 0.95
+    plan_accel_scale: float = 0.95
+    plan_grid_period: float = 0.004
     speed_scale: float = 0.5
     accel_scale: float = 0.5
     jerk_scale: float = 0.5
@@ -75,9 +102,13 @@ class RetimeConfig:
     straight_tolerance: float = 1e-6
 
     def __post_init__(self) -> None:
-        for name in ("speed_scale", "accel_scale", "jerk_scale", "margin"):
+        if self.timing not in ("plan", "optimal"):
+            raise ConfigError(f"timing must be 'plan' or 'optimal', got {self.timing!r}")
+        for name in ("speed_scale", "accel_scale", "jerk_scale", "margin", "plan_speed",
+                     "plan_speed_scale", "plan_accel_scale"):
             _fraction(name, getattr(self, name))
-        for name in ("grid_step", "max_window", "max_path_deviation", "straight_tolerance"):
+        for name in ("grid_step", "max_window", "max_path_deviation", "straight_tolerance",
+                     "plan_grid_period"):
             _positive(name, getattr(self, name))
         if not (np.isfinite(self.position_padding) and self.position_padding >= 0.0):
             raise ConfigError(f"position_padding must be >= 0 [rad], got {self.position_padding!r}")

@@ -8,7 +8,11 @@ Per arm segment:
 * ``"follow"`` segments are timed by toppra along the spline through their waypoints (velocity
   including the position-dependent limit, and acceleration), then jerk-limited at 1 kHz by a
   sliding time average (:mod:`franka_icem.timing.jerk_filter`), which also brings velocity and
-  acceleration to zero at both ends.
+  acceleration to zero at both ends. With ``RetimeConfig.timing = "plan"`` (default) toppra
+  keeps the plan's own timing and only slows down where a limit binds
+  (:func:`~franka_icem.timing.toppra_segment.plan_timed_reference`, through the plan's
+  waypoints at its control steps); with ``"optimal"`` it runs the path alone as fast as the
+  scaled limits allow.
 
 Every segment is then checked sample by sample (:func:`franka_icem.timing.check.check_samples`)
 against the envelope, and a follow segment's samples must stay within ``max_path_deviation`` of
@@ -34,9 +38,9 @@ from franka_icem.timing.check import SampleCheck, check_samples, check_trajector
 from franka_icem.timing.config import RetimeConfig
 from franka_icem.timing.jerk_filter import moving_average, path_deviation
 from franka_icem.timing.ruckig_move import ruckig_move
-from franka_icem.timing.toppra_segment import toppra_reference
+from franka_icem.timing.toppra_segment import plan_timed_reference, toppra_reference
 
-__all__ = ["SegmentTiming", "retime", "retime_segment"]
+__all__ = ["SegmentTiming", "plan_waypoints", "retime", "retime_segment"]
 
 logger = logging.getLogger(__name__)
 
@@ -63,6 +67,12 @@ class SegmentTiming:
             path (0 for moves, which are straight by construction).
         peak_ratio: largest |value| / envelope limit per quantity (velocity, acceleration, jerk).
         wall_time: [s] computation time.
+        timing: ``"plan"`` (the plan's own timing, slowed where a limit binds), ``"optimal"``
+            or ``"move"`` (a ruckig state-to-state move).
+        plan_duration: [s] how long the twin took for this stretch of the plan (None for
+            moves and ``"optimal"`` segments without plan timing).
+        time_scale: ``duration / plan_duration`` (None without a plan duration): 1 is the
+            twin's timing; above it, how much the limits, or ``plan_speed``, slowed it.
     """
 
     index: int
@@ -76,6 +86,9 @@ class SegmentTiming:
     max_path_deviation: float
     peak_ratio: dict[str, float]
     wall_time: float
+    timing: str = "optimal"
+    plan_duration: float | None = None
+    time_scale: float | None = None
 
     def to_dict(self) -> dict[str, Any]:
         """Plain copy for metadata."""
@@ -111,8 +124,25 @@ def _check_straight(seg: PathSegment, tolerance: float, index: int) -> None:
         )
 
 
+def plan_waypoints(seg: PathSegment, plan_dt: float) -> tuple[Array, Array]:
+    """The waypoints of a follow segment at the plan's control steps and their plan times.
+
+    Returns:
+        (q (K, 7) [rad], t (K,) [s]) at the integer plan indices of the segment (its first and
+        last waypoint always among them), t relative to the segment's start.
+    """
+    idx = np.asarray(seg.plan_index, dtype=np.float64)
+    whole = np.abs(idx - np.round(idx)) < 1e-9
+    whole[0] = whole[-1] = True
+    keep = np.flatnonzero(whole)
+    times = (idx[keep] - idx[0]) * plan_dt
+    distinct = np.concatenate([[True], np.diff(times) > 1e-9])
+    return np.asarray(seg.q[keep][distinct]), times[distinct]
+
+
 def _attempt(
     seg: PathSegment, config: RetimeConfig, env: FR3Limits, speed: float, accel: float, index: int,
+    plan_dt: float | None,
 ) -> tuple[Array, Array, Array, float, SampleCheck]:
     jerk = env.dddq_max * config.jerk_scale
     if seg.kind == "move":
@@ -122,10 +152,18 @@ def _attempt(
         )
         deviation = 0.0
     else:
-        ref = toppra_reference(
-            seg.q, env, speed_scale=speed, accel_scale=accel, grid_step=config.grid_step,
-            min_gridpoints=config.min_gridpoints, max_gridpoints=config.max_gridpoints,
-        )
+        if plan_dt is not None:
+            q_wp, t_wp = plan_waypoints(seg, plan_dt)
+            ref = plan_timed_reference(
+                q_wp, t_wp, env, speed_scale=speed, accel_scale=accel, plan_speed=config.plan_speed,
+                grid_period=config.plan_grid_period, min_gridpoints=config.min_gridpoints,
+                max_gridpoints=config.max_gridpoints,
+            )
+        else:
+            ref = toppra_reference(
+                seg.q, env, speed_scale=speed, accel_scale=accel, grid_step=config.grid_step,
+                min_gridpoints=config.min_gridpoints, max_gridpoints=config.max_gridpoints,
+            )
         ref_q, _, _ = ref.sample()
         q, dq, ddq, width = moving_average(ref, max_jerk=jerk, max_window=config.max_window)
         window = round(width / SAMPLE_PERIOD) + 2  # the average lags the reference by W / 2
@@ -135,6 +173,7 @@ def _attempt(
 
 def retime_segment(
     seg: PathSegment, config: RetimeConfig | None = None, *, index: int = 0,
+    plan_dt: float | None = None,
 ) -> tuple[TrajectorySegment, SegmentTiming]:
     """Time one path segment from rest to rest at 1 kHz.
 
@@ -142,6 +181,8 @@ def retime_segment(
         seg: the path segment.
         config: retiming settings (defaults to ``RetimeConfig()``).
         index: segment index, for messages.
+        plan_dt: [s] control period of the plan the path follows; with ``config.timing ==
+            "plan"`` a follow segment keeps that timing (None: ``"optimal"`` timing).
 
     Returns:
         The sampled segment and how it was timed.
@@ -155,18 +196,29 @@ def retime_segment(
     _check_inside(seg, env, index)
     if seg.kind == "move":
         _check_straight(seg, config.straight_tolerance, index)
-    speed, accel = config.speed_scale, config.accel_scale
+    by_plan = seg.kind == "follow" and config.timing == "plan" and plan_dt is not None
+    if by_plan:
+        speed, accel = config.plan_speed_scale, config.plan_accel_scale
+    else:
+        speed, accel = config.speed_scale, config.accel_scale
+    plan_duration = (float(seg.plan_index[-1] - seg.plan_index[0]) * plan_dt
+                     if seg.kind == "follow" and plan_dt is not None else None)
     start = time.perf_counter()
     problems: list[str] = []
     for attempt in range(1, config.max_attempts + 1):
-        q, dq, ddq, deviation, check = _attempt(seg, config, env, speed, accel, index)
+        q, dq, ddq, deviation, check = _attempt(seg, config, env, speed, accel, index,
+                                                plan_dt if by_plan else None)
         if check.passed and deviation <= config.max_path_deviation:
+            duration = (q.shape[0] - 1) * SAMPLE_PERIOD
             timing = SegmentTiming(
                 index=index, kind=seg.kind, num_waypoints=int(seg.q.shape[0]),
-                num_samples=int(q.shape[0]), duration=(q.shape[0] - 1) * SAMPLE_PERIOD,
+                num_samples=int(q.shape[0]), duration=duration,
                 attempts=attempt, speed_scale=speed, accel_scale=accel,
                 max_path_deviation=deviation, peak_ratio=dict(check.peak_ratio),
                 wall_time=time.perf_counter() - start,
+                timing="move" if seg.kind == "move" else ("plan" if by_plan else "optimal"),
+                plan_duration=plan_duration,
+                time_scale=(duration / plan_duration if plan_duration else None),
             )
             return TrajectorySegment(q=q, dq=dq, ddq=ddq), timing
         problem = check.summary() if not check.passed else (
@@ -209,7 +261,7 @@ def retime(path: JointPath, config: RetimeConfig | None = None) -> JointTrajecto
     segments: list[TrajectorySegment] = []
     timings: list[SegmentTiming] = []
     for i, seg in enumerate(path.segments):
-        out, timing = retime_segment(seg, config, index=i)
+        out, timing = retime_segment(seg, config, index=i, plan_dt=path.plan_dt)
         if segments:  # join exactly: the path's ends are the same configuration
             q = out.q.copy()
             q[0] = segments[-1].q[-1]

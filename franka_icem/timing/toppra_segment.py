@@ -4,6 +4,12 @@ toppra (reachability analysis on a grid along the path) finds the fastest timing
 joint path under velocity and acceleration limits. It has no jerk limit and its acceleration
 steps between grid intervals, so its output is a *reference* that
 :mod:`franka_icem.timing.jerk_filter` turns into the commanded 1 kHz samples.
+
+Two references: :func:`toppra_reference` times the path alone (parameterised by arc length),
+as fast as the limits allow; :func:`plan_timed_reference` follows the plan's own timing and slows
+down only where a limit requires it. For the latter the path is parameterised by *plan time*
+and carries plan time as an eighth coordinate whose velocity bound is 1: toppra then runs the
+path no faster than the plan, and at the plan's speed wherever the FR3's limits allow.
 """
 
 from __future__ import annotations
@@ -22,7 +28,7 @@ from franka_icem.errors import TimeParameterizationError
 from franka_icem.joint_trajectory import SAMPLE_PERIOD
 from franka_icem.limits import ARM_JOINT_NAMES, FR3Limits
 
-__all__ = ["ToppraReference", "arc_length", "toppra_reference"]
+__all__ = ["ToppraReference", "arc_length", "plan_timed_reference", "toppra_reference"]
 
 logger = logging.getLogger(__name__)
 
@@ -136,15 +142,128 @@ def toppra_reference(
     grid = np.union1d(np.linspace(0.0, length, n_grid), s)
     grid = grid[np.concatenate([[True], np.diff(grid) > 1e-9 * max(length, 1.0)])]
     grid[-1] = length
-    n_grid = grid.shape[0]
     q_grid = np.asarray(path(grid))
     dq_ds = np.asarray(path(grid, 1))
+    vlim_grid = _velocity_bounds(q_grid, dq_ds, limits, speed_scale)
+    traj = _solve(path, grid, vlim_grid, limits.ddq_max * accel_scale)
+    if traj is None:
+        raise TimeParameterizationError(
+            f"toppra found no feasible timing for a path of {q.shape[0]} waypoints "
+            f"({length:.4f} rad long) with speed_scale={speed_scale:g}, accel_scale={accel_scale:g}"
+        )
+    duration = float(traj.duration)
+    logger.debug("toppra: %d waypoints, %.4f rad, %d gridpoints, %.3f s", q.shape[0], length,
+                 grid.shape[0], duration)
+    return ToppraReference(spline=traj.cspl, duration=duration, q_end=q[-1].copy(),
+                           gridpoints=grid.shape[0])
+
+
+_TIME_AXIS_ACCEL = 1e6
+"""[1/s] acceleration bound of the plan-time coordinate: none in practice."""
+
+
+def plan_timed_reference(
+    q: Array,
+    plan_time: Array,
+    limits: FR3Limits,
+    *,
+    speed_scale: float,
+    accel_scale: float,
+    plan_speed: float,
+    grid_period: float,
+    min_gridpoints: int,
+    max_gridpoints: int,
+) -> ToppraReference:
+    """The plan's own timing of the joint path through ``q``, slowed only where a limit binds.
+
+    The path is a cubic spline through ``(plan_time[k], q[k])`` with zero joint velocity at both
+    ends, extended by plan time itself as an eighth coordinate. toppra bounds that coordinate's
+    velocity by ``plan_speed`` (1: never faster than the plan), the joints' by ``speed_scale``
+    times the position-dependent velocity limit and their accelerations by
+    ``accel_scale * ddq_max``, from rest to rest. Where no joint limit binds, the result moves
+    at ``plan_speed`` times the plan's speed, and its duration is ``plan_time[-1] -
+    plan_time[0]`` divided by ``plan_speed`` plus what the limits and the start and stop from
+    rest add.
+
+    Args:
+        q: (M, 7) [rad] waypoints, M >= 2.
+        plan_time: (M,) [s] the plan's time of each waypoint, strictly increasing.
+        limits: the limits to scale (the retiming envelope).
+        speed_scale: fraction of the velocity limits to plan with.
+        accel_scale: fraction of the acceleration limits to plan with.
+        plan_speed: largest fraction (0, 1] of the plan's speed.
+        grid_period: gridpoint spacing [s of plan time].
+        min_gridpoints: fewest gridpoints.
+        max_gridpoints: most gridpoints.
+
+    Returns:
+        The reference timing (its spline has the seven joints only).
+
+    Raises:
+        TimeParameterizationError: on bad plan times, or if toppra finds no feasible timing.
+    """
+    q = np.asarray(q, dtype=np.float64)
+    t = np.asarray(plan_time, dtype=np.float64)
+    if t.shape != (q.shape[0],) or q.shape[0] < 2 or not np.all(np.diff(t) > 0.0):
+        raise TimeParameterizationError(
+            f"plan times must be {q.shape[0]} strictly increasing values, got shape {t.shape}")
+    t = t - t[0]
+    span = float(t[-1])
+    ends = np.concatenate([np.zeros(7), [1.0]])
+    path = toppra.SplineInterpolator(t, np.column_stack([q, t]), bc_type=((1, ends), (1, ends)))
+    n_grid = int(np.clip(np.ceil(span / grid_period), min_gridpoints - 1, max_gridpoints - 1)) + 1
+    grid = np.union1d(np.linspace(0.0, span, n_grid), t)
+    grid = grid[np.concatenate([[True], np.diff(grid) > 1e-9 * max(span, 1.0)])]
+    grid[-1] = span
+    q_grid = np.asarray(path(grid))[:, :7]
+    dq_ds = np.asarray(path(grid, 1))[:, :7]
+    joints = _velocity_bounds(q_grid, dq_ds, limits, speed_scale)
+    clock = np.broadcast_to(np.array([[-plan_speed, plan_speed]]), (grid.shape[0], 1, 2))
+    vlim_grid = np.concatenate([joints, clock], axis=1)  # (G, 8, 2)
+    alim = np.concatenate([limits.ddq_max * accel_scale, [_TIME_AXIS_ACCEL]])
+    traj = _solve(path, grid, vlim_grid, alim)
+    if traj is None:
+        raise TimeParameterizationError(
+            f"toppra found no feasible timing at the plan's pace for a path of {q.shape[0]} "
+            f"waypoints ({span:.3f} s of plan) with speed_scale={speed_scale:g}, "
+            f"accel_scale={accel_scale:g}"
+        )
+    duration = float(traj.duration)
+    spline = traj.cspl
+    logger.debug("plan-timed toppra: %d waypoints, %.3f s of plan -> %.3f s, %d gridpoints",
+                 q.shape[0], span, duration, grid.shape[0])
+    return ToppraReference(spline=_JointsOf(spline), duration=duration, q_end=q[-1].copy(),
+                           gridpoints=grid.shape[0])
+
+
+class _JointsOf:
+    """The first seven coordinates of an eight-coordinate time spline."""
+
+    def __init__(self, spline: Any) -> None:
+        self._spline = spline
+        self.x = spline.x
+
+    def __call__(self, t: Any, nu: int = 0) -> Array:
+        return np.asarray(self._spline(t, nu))[..., :7]
+
+    def antiderivative(self) -> _JointsOf:
+        """The joints of the spline's antiderivative."""
+        return _JointsOf(self._spline.antiderivative())
+
+
+def _velocity_bounds(q_grid: Array, dq_ds: Array, limits: FR3Limits, speed_scale: float) -> Array:
+    """(G, 7, 2) [rad/s] scaled position-dependent velocity bounds at the gridpoints."""
     lower, upper = limits.velocity_bounds(q_grid)
     stall = _stall_message(q_grid, dq_ds, lower, upper)
     if stall is not None:
         raise TimeParameterizationError(stall)
-    vlim_grid = np.stack([lower * speed_scale, upper * speed_scale], axis=2)  # (G, 7, 2)
+    return np.stack([lower * speed_scale, upper * speed_scale], axis=2)
 
+
+def _solve(path: Any, grid: Array, vlim_grid: Array, alim: Array) -> Any:
+    """toppra's rest-to-rest timing of ``path`` under per-gridpoint velocity bounds (G, dof, 2)
+    and acceleration bounds (dof,); None where infeasible."""
+    n_grid = grid.shape[0]
     by_point = {float(g): vlim_grid[i] for i, g in enumerate(grid)}
 
     def vlim(x: float) -> Array:  # toppra asks at the gridpoints; anything else: the next one
@@ -156,20 +275,8 @@ def toppra_reference(
     constraints = [
         toppra.constraint.JointVelocityConstraintVarying(vlim),
         toppra.constraint.JointAccelerationConstraint(
-            limits.ddq_max * accel_scale,
-            discretization_scheme=toppra.constraint.DiscretizationType.Interpolation,
+            alim, discretization_scheme=toppra.constraint.DiscretizationType.Interpolation,
         ),
     ]
-    algo = toppra.algorithm.TOPPRA(
-        constraints, path, gridpoints=grid, parametrizer="ParametrizeSpline"
-    )
-    traj = algo.compute_trajectory(0.0, 0.0)
-    if traj is None:
-        raise TimeParameterizationError(
-            f"toppra found no feasible timing for a path of {q.shape[0]} waypoints "
-            f"({length:.4f} rad long) with speed_scale={speed_scale:g}, accel_scale={accel_scale:g}"
-        )
-    duration = float(traj.duration)
-    logger.debug("toppra: %d waypoints, %.4f rad, %d gridpoints, %.3f s", q.shape[0], length,
-                 n_grid, duration)
-    return ToppraReference(spline=traj.cspl, duration=duration, q_end=q[-1].copy(), gridpoints=n_grid)
+    algo = toppra.algorithm.TOPPRA(constraints, path, gridpoints=grid, parametrizer="ParametrizeSpline")
+    return algo.compute_trajectory(0.0, 0.0)

@@ -294,8 +294,16 @@ def build_twin_spec(cfg: TwinConfig) -> mujoco.MjSpec:
     ph = cfg.physics
     for i, name in enumerate(SLIDE_ACTUATORS):
         act = spec.add_actuator(name=name, target=name, trntype=mujoco.mjtTrn.mjTRN_JOINT)
-        act.set_to_position(kp=ph.slide_kp, kv=ph.slide_kv)
-        act.ctrlrange = [lo[i], hi[i]]
+        if ph.tcp_limits:
+            # control: commanded TCP velocity [m/s]; the activation (the TCP target) integrates
+            # it and stays inside the workspace
+            act.set_to_intvelocity(kp=ph.tcp_kp, kv=ph.tcp_kv)
+            act.actrange = [lo[i], hi[i]]
+            act.actlimited = mujoco.mjtLimited.mjLIMITED_TRUE
+            act.ctrlrange = [-ph.tcp_max_speed[i], ph.tcp_max_speed[i]]
+        else:
+            act.set_to_position(kp=ph.slide_kp, kv=ph.slide_kv)
+            act.ctrlrange = [lo[i], hi[i]]
         act.ctrllimited = mujoco.mjtLimited.mjLIMITED_TRUE
         act.forcerange = [-ph.slide_force, ph.slide_force]
         act.forcelimited = mujoco.mjtLimited.mjLIMITED_TRUE

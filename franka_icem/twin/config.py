@@ -48,6 +48,14 @@ __all__ = [
 Array = NDArray[np.float64]
 Vec2 = tuple[float, float]
 Vec3 = tuple[float, float, float]
+
+DEFAULT_TCP_MAX_SPEED: Vec3 = (0.55, 0.8, 0.6)
+"""[m/s] TCP speed bound of the twin along base x, y, z: about the 25th percentile over the
+workspace of what the FR3 reaches inside the export's envelope (90 % of its joint velocity
+limits) in the worst direction of each axis (docs/tasks.md, ``benchmarks/fr3_tcp_capability.py``)."""
+DEFAULT_TCP_MAX_ACCEL: Vec3 = (2.0, 3.0, 2.5)
+"""[m/s^2] TCP acceleration bound of the twin along base x, y, z, from the same measurement with
+90 % of the FR3's joint acceleration limits."""
 Rgba = tuple[float, float, float, float]
 
 OBJECT_SHAPES: tuple[str, ...] = ("box", "cylinder")
@@ -82,6 +90,9 @@ class PhysicsConfig:
             the path at every sign change), so the twin never relies on a half-open hand the real
             one will not reproduce. ``"proportional"``: ``0.08 m * clip(gripper_gain * a[3], 0,
             1)``, a continuous opening (for planning studies; such plans do not transfer as well).
+            ``"closed"``: the fingers stay closed and ``a[3]`` is ignored, Fetch's
+            ``block_gripper`` of its Reach, Push and Slide tasks: the closed hand is the pushing
+            tool and the plan makes no hand call (needs ``[gripper] start_width = 0``).
         gripper_gain: gain of the ``proportional`` mode.
         hand_clearance: [m] distance the twin's hand and fingers keep from the shelf, enforced
             physically: every shelf board and post gets an invisible copy grown by this much
@@ -99,6 +110,26 @@ class PhysicsConfig:
             close) and the FR3's grasp, made at rest at the command's waypoint, misses.
         gripper_settle_speed: [m/s] finger joint speed below which a moving hand counts as
             settled (``gripper_blocking``).
+        tcp_limits: the twin's TCP moves only as the FR3 can follow at the plan's own timing
+            (default on). The x/y/z slides are then driven by integrated-velocity servos
+            (MuJoCo ``intvelocity``: the TCP target integrates a commanded velocity, gains
+            ``tcp_kp`` / ``tcp_kv``), and each control step the commanded velocity is the
+            requested one (``action_scale * a[:3] / control_dt``) bounded by ``tcp_max_speed``,
+            changed by at most ``tcp_max_accel * control_dt`` from the previous step's, and
+            small enough to stop at the workspace bounds at ``tcp_max_accel``; both bounds are
+            ellipsoids with these semi-axes (``|v / v_max| <= 1``). Off: the prototype's
+            position servo (target = current TCP + ``action_scale * a[:3]``), which
+            accelerates the hand at up to about 74 m/s^2.
+        tcp_kp, tcp_kv: gains [N/m], [N s/m] of the integrated-velocity slide servos
+            (``tcp_limits``): force = ``tcp_kp * (target - x) - tcp_kv * dx/dt``, limited to
+            ``slide_force``. With the defaults (10000, 200) the TCP follows its target with a
+            time constant of about 14 ms and lags it by 0.02 s times its speed.
+        tcp_max_speed: (3,) [m/s] semi-axes along base x, y, z of the TCP speed bound.
+        tcp_max_accel: (3,) [m/s^2] semi-axes of the bound on the change of commanded velocity
+            per control step, divided by ``control_dt``.
+        grasp_needs_object: a close command reaches the fingers only while an object lies
+            between them (``binary`` mode with objects): the plan never makes a hand call that
+            grasps nothing, so its trajectory has none.
     """
 
     timestep: float = 0.002
@@ -116,6 +147,12 @@ class PhysicsConfig:
     hand_clearance: float = 0.009
     gripper_blocking: bool = True
     gripper_settle_speed: float = 0.01
+    tcp_limits: bool = True
+    tcp_kp: float = 10000.0
+    tcp_kv: float = 200.0
+    tcp_max_speed: Vec3 = DEFAULT_TCP_MAX_SPEED
+    tcp_max_accel: Vec3 = DEFAULT_TCP_MAX_ACCEL
+    grasp_needs_object: bool = True
 
     @property
     def control_dt(self) -> float:
@@ -555,12 +592,20 @@ def _read_physics(t: _Table | None) -> PhysicsConfig:
         gripper_kv=t.number("gripper_kv", 20.0, lo=0.0, hi=1e4, unit="N s/m"),
         gripper_force=t.number("gripper_force", 30.0, lo=0.0, hi=70.0, lo_open=True, unit="N"),
         finger_damping=t.number("finger_damping", 2.0, lo=0.0, hi=1e4, unit="N s/m"),
-        gripper_mode=t.string("gripper_mode", ("binary", "proportional"), "binary"),
+        gripper_mode=t.string("gripper_mode", ("binary", "proportional", "closed"), "binary"),
         gripper_gain=t.number("gripper_gain", 4.0, lo=0.0, hi=100.0, lo_open=True),
         hand_clearance=t.number("hand_clearance", 0.009, lo=0.0, hi=0.05, unit="m"),
         gripper_blocking=t.boolean("gripper_blocking", True),
         gripper_settle_speed=t.number("gripper_settle_speed", 0.01, lo=0.0, hi=1.0, lo_open=True,
                                       unit="m/s"),
+        tcp_limits=t.boolean("tcp_limits", True),
+        tcp_kp=t.number("tcp_kp", 10000.0, lo=0.0, hi=1e6, lo_open=True, unit="N/m"),
+        tcp_kv=t.number("tcp_kv", 200.0, lo=0.0, hi=1e5, unit="N s/m"),
+        tcp_max_speed=_v3(t.vector("tcp_max_speed", 3, required=False, lo=0.0, hi=3.0, lo_open=True,
+                                   unit="m/s")) or DEFAULT_TCP_MAX_SPEED,
+        tcp_max_accel=_v3(t.vector("tcp_max_accel", 3, required=False, lo=0.0, hi=9.0, lo_open=True,
+                                   unit="m/s^2")) or DEFAULT_TCP_MAX_ACCEL,
+        grasp_needs_object=t.boolean("grasp_needs_object", True),
     )
     t.finish()
     return cfg
@@ -815,6 +860,7 @@ def _box_corners(low: Sequence[float], high: Sequence[float]) -> Array:
 def check_twin(cfg: TwinConfig, origin: str = "<twin>") -> None:
     """Check the geometry of a twin description that every task needs.
 
+    - a hand that stays closed (``gripper_mode = "closed"``) starts closed;
     - the workspace's lowest TCP height is not below the table top;
     - every object's start (fixed, or the whole start region) lies on the table, at least the
       object's footprint radius inside its edges, and inside the gripper's xy workspace;
@@ -826,6 +872,9 @@ def check_twin(cfg: TwinConfig, origin: str = "<twin>") -> None:
     """
     table = cfg.table
     g = cfg.gripper
+    if cfg.physics.gripper_mode == "closed" and g.start_width != 0.0:
+        raise ConfigError(f"{origin}: field 'gripper.start_width' = {g.start_width:g} is invalid with "
+                          "physics.gripper_mode = 'closed'; expected 0 (the hand stays closed)")
     if g.bounds_low[2] < table.top_z:
         raise ConfigError(f"{origin}: field 'gripper.bounds_low' = {list(g.bounds_low)} is invalid; "
                           f"its z must not be below the table top z = {table.top_z:g} m")

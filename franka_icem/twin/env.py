@@ -41,9 +41,19 @@ from franka_icem.twin.builder import (
     build_twin_spec,
     compile_spec,
 )
-from franka_icem.twin.config import TwinConfig
+from franka_icem.twin.config import ObjectConfig, TwinConfig
 
 __all__ = ["STATE_SPEC", "TwinEnv"]
+
+_PAD_HALF_X = 0.011
+"""[m] half width along base x of the Franka Hand's finger pads (the hand pointing down)."""
+_PAD_HEIGHT = 0.025
+"""[m] how far above the TCP the finger pads reach."""
+
+
+def _half_extents(obj: ObjectConfig) -> tuple[float, float, float]:
+    """Half extents [m] of an object's bounding box in its start orientation (base x, y, z)."""
+    return (0.5 * obj.size[0], 0.5 * obj.size[1], 0.5 * obj.size[2])
 
 logger = logging.getLogger(__name__)
 
@@ -95,8 +105,14 @@ class TwinEnv:
         self.max_width = HAND_MAX_WIDTH
         self.gripper_gain = cfg.physics.gripper_gain
         self.gripper_binary = cfg.physics.gripper_mode == "binary"
+        self.gripper_closed = cfg.physics.gripper_mode == "closed"
         self.gripper_blocking = self.gripper_binary and cfg.physics.gripper_blocking
         self.gripper_settle_speed = cfg.physics.gripper_settle_speed
+        self.tcp_limits = cfg.physics.tcp_limits
+        self.tcp_max_speed = np.array(cfg.physics.tcp_max_speed)
+        self.tcp_max_accel = np.array(cfg.physics.tcp_max_accel)
+        self.grasp_needs_object = (self.gripper_binary and cfg.physics.grasp_needs_object
+                                   and cfg.n_objects > 0)
         m = self.model
         self.slide_qpos_idx = np.array([m.joint(j).qposadr[0] for j in SLIDE_JOINTS])
         self.slide_dof_idx = np.array([m.joint(j).dofadr[0] for j in SLIDE_JOINTS])
@@ -108,6 +124,8 @@ class TwinEnv:
         self.object_qpos_idx = (np.array(qadr, dtype=np.int64)[:, None] + np.arange(7)).reshape(n_obj, 7)
         self.object_dof_idx = (np.array(vadr, dtype=np.int64)[:, None] + np.arange(6)).reshape(n_obj, 6)
         self.slide_ctrl_idx = np.array([m.actuator(a).id for a in SLIDE_ACTUATORS])
+        self.slide_act_idx = np.array([m.actuator_actadr[i] for i in self.slide_ctrl_idx])
+        self._object_half = np.array([_half_extents(o) for o in cfg.objects]).reshape(n_obj, 3)
         self.gripper_ctrl_idx = int(m.actuator("fr3_gripper").id)
         self._goal_mocap = np.array(
             [m.body(f"{GOAL_PREFIX}{k}").mocapid[0] for k in range(max(1, task.n_goals))])
@@ -169,7 +187,11 @@ class TwinEnv:
             d.qpos[self.object_qpos_idx] = episode.object_start
         d.qvel[:] = 0.0
         self.set_goals(episode.goals)
-        d.ctrl[self.slide_ctrl_idx] = episode.gripper_start
+        if self.tcp_limits:  # at rest: no commanded velocity, the target at the TCP
+            d.ctrl[self.slide_ctrl_idx] = 0.0
+            d.act[self.slide_act_idx] = episode.gripper_start
+        else:
+            d.ctrl[self.slide_ctrl_idx] = episode.gripper_start
         d.ctrl[self.gripper_ctrl_idx] = episode.gripper_start_width
         mujoco.mj_forward(m, d)
         self.episode = episode
@@ -237,45 +259,118 @@ class TwinEnv:
         """Map actions to actuator controls for many states at once (pure numpy).
 
         Args:
-            qpos: (..., nq) joint positions (the slides are read).
-            qvel: (..., nv) joint velocities (the fingers are read, for the blocking hand).
-            ctrl: (..., nu) the controls of the previous step (its gripper command is read, for
-                the blocking hand); after :meth:`reset_to`, ``data.ctrl``.
+            qpos: (..., nq) joint positions (the slides and objects are read).
+            qvel: (..., nv) joint velocities (slides and fingers, for the blocking hand).
+            ctrl: (..., nu) the controls of the previous step (its commanded TCP velocity and
+                gripper command are read); after :meth:`reset_to`, ``data.ctrl``.
             action: (..., 4) actions in [-1, 1] (clipped).
 
         Returns:
-            (..., nu) controls: slide targets [m] = current TCP + ``action_scale * a[:3]`` clipped
-            to the workspace; gripper width target [m]: ``max_width`` if ``a[3] > 0`` else 0
-            (binary mode), or ``max_width * clip(gripper_gain * a[3], 0, 1)`` (proportional).
-            With the blocking hand, the slide targets are the current TCP where the gripper
-            command differs from ``ctrl``'s or a finger moves faster than
-            ``gripper_settle_speed``; a new command reaches the fingers (else ``ctrl``'s
-            stays) only once the TCP and the fingers are slower than that: a hand call runs to
-            completion, as libfranka's do.
+            (..., nu) controls. Slides, with ``tcp_limits`` (default): the commanded TCP
+            velocity [m/s], :meth:`commanded_velocity` of the requested one,
+            ``action_scale * a[:3] / control_dt``; without: position targets [m] = current TCP
+            + ``action_scale * a[:3]`` clipped to the workspace. Gripper width target [m]:
+            ``max_width`` if ``a[3] > 0`` else 0 (binary mode), or
+            ``max_width * clip(gripper_gain * a[3], 0, 1)`` (proportional).
+            With the blocking hand, the arm is held (zero requested velocity, or the current
+            TCP as target) where the gripper command differs from ``ctrl``'s or a finger moves
+            faster than ``gripper_settle_speed``; a new command reaches the fingers (else
+            ``ctrl``'s stays) only once the TCP and the fingers are slower than that and no
+            velocity is commanded: a hand call runs to completion, as libfranka's do. With
+            ``grasp_needs_object``, a close command reaches the fingers only while an object
+            lies between them (:meth:`object_between_fingers`).
         """
         qpos = np.asarray(qpos, dtype=np.float64)
+        ctrl = np.asarray(ctrl, dtype=np.float64)
         a = np.clip(np.asarray(action, dtype=np.float64), -1.0, 1.0)
         lead = np.broadcast_shapes(qpos.shape[:-1], a.shape[:-1])
         out = np.zeros((*lead, self.nu))
         tcp = qpos[..., self.slide_qpos_idx]
         step = self.action_scale * a[..., :3]
-        if self.gripper_binary:
+        if self.gripper_closed:
+            width = np.zeros(lead)
+        elif self.gripper_binary:
             width = np.where(a[..., 3] > 0.0, self.max_width, 0.0)
         else:
             width = self.max_width * np.clip(self.gripper_gain * a[..., 3], 0.0, 1.0)
+        previous = ctrl[..., self.gripper_ctrl_idx]
+        if self.grasp_needs_object:
+            closing = (width < previous) & ~self.object_between_fingers(qpos)
+            width = np.where(closing, previous, width)
+        hold = np.zeros(lead, dtype=bool)
+        busy = np.zeros(lead, dtype=bool)
         if self.gripper_blocking:
             qvel = np.asarray(qvel, dtype=np.float64)
-            previous = np.asarray(ctrl, dtype=np.float64)[..., self.gripper_ctrl_idx]
             change = width != previous
             fingers = np.max(np.abs(qvel[..., self.finger_dof_idx]), axis=-1) > self.gripper_settle_speed
             arm = np.linalg.norm(qvel[..., self.slide_dof_idx], axis=-1) > self.gripper_settle_speed
-            # a hand call starts once arm and fingers are at rest and runs to completion: the arm
-            # holds meanwhile, and commands issued while the hand is busy never reach it
-            width = np.where(change & (arm | fingers), previous, width)
-            step = np.where((change | fingers)[..., None], 0.0, step)
-        out[..., self.slide_ctrl_idx] = np.clip(tcp + step, self.bounds_low, self.bounds_high)
-        out[..., self.gripper_ctrl_idx] = width
+            hold = change | fingers
+            busy = change & (arm | fingers)
+        if self.tcp_limits:
+            v_prev = ctrl[..., self.slide_ctrl_idx]
+            v = self.commanded_velocity(tcp, v_prev, np.where(hold[..., None], 0.0, step / self.control_dt))
+            out[..., self.slide_ctrl_idx] = v
+            # the hand waits for the commanded velocity to reach zero too
+            busy = busy | (hold & np.any(v != 0.0, axis=-1))
+        else:
+            step = np.where(hold[..., None], 0.0, step)
+            out[..., self.slide_ctrl_idx] = np.clip(tcp + step, self.bounds_low, self.bounds_high)
+        # a hand call starts once arm and fingers are at rest and runs to completion: the arm
+        # holds meanwhile, and commands issued while the hand is busy never reach it
+        out[..., self.gripper_ctrl_idx] = np.where(busy, previous, width)
         return out
+
+    def commanded_velocity(self, tcp: Array, v_prev: Array, v_request: Array) -> Array:
+        """The TCP velocity the twin commands this step (``tcp_limits``), pure numpy.
+
+        The request is scaled into the speed ellipsoid ``|v / tcp_max_speed| <= 1``, the change
+        from ``v_prev`` into the ellipsoid ``|dv / (tcp_max_accel * control_dt)| <= 1``, and
+        each axis is capped at ``sqrt(2 a_max d)`` towards a workspace bound ``d`` away, so the
+        TCP can always stop there at ``tcp_max_accel``.
+
+        Args:
+            tcp: (..., 3) [m] current TCP.
+            v_prev: (..., 3) [m/s] the previous step's commanded velocity.
+            v_request: (..., 3) [m/s] requested velocity.
+
+        Returns:
+            (..., 3) [m/s].
+        """
+        v_request = np.asarray(v_request, dtype=np.float64)
+        ratio = np.linalg.norm(v_request / self.tcp_max_speed, axis=-1, keepdims=True)
+        v_request = v_request / np.maximum(ratio, 1.0)
+        dv_max = self.tcp_max_accel * self.control_dt
+        dv = v_request - v_prev
+        ratio = np.linalg.norm(dv / dv_max, axis=-1, keepdims=True)
+        v = v_prev + dv / np.maximum(ratio, 1.0)
+        room_high = np.maximum(self.bounds_high - tcp, 0.0)
+        room_low = np.maximum(tcp - self.bounds_low, 0.0)
+        return np.clip(v, -np.sqrt(2.0 * self.tcp_max_accel * room_low),
+                       np.sqrt(2.0 * self.tcp_max_accel * room_high))
+
+    def object_between_fingers(self, qpos: Array) -> NDArray[np.bool_]:
+        """Whether an object's centre lies between the open fingers, for many states at once.
+
+        Between: within the finger pads' reach along the closing axis (base y: half the open
+        stroke plus the object's half width), within the pads' width plus the object's half
+        extent along base x, and within the pads' height (TCP to 25 mm above it) plus the
+        object's half height along z.
+
+        Args:
+            qpos: (..., nq).
+
+        Returns:
+            (...,) bool; all False in a twin without objects.
+        """
+        qpos = np.asarray(qpos, dtype=np.float64)
+        if not self.cfg.n_objects:
+            return np.zeros(qpos.shape[:-1], dtype=bool)
+        rel = qpos[..., self.object_qpos_idx[:, :3]] - qpos[..., None, self.slide_qpos_idx]
+        half = self._object_half
+        inside = ((np.abs(rel[..., 0]) <= _PAD_HALF_X + half[:, 0])
+                  & (np.abs(rel[..., 1]) <= 0.5 * self.max_width + half[:, 1])
+                  & (rel[..., 2] >= -half[:, 2]) & (rel[..., 2] <= _PAD_HEIGHT + half[:, 2]))
+        return np.any(inside, axis=-1)
 
     def decode(self, qpos: Array, qvel: Array) -> StateBatch:
         """Task-relevant state from qpos / qvel of any leading shape (index arrays only).
