@@ -35,6 +35,7 @@ from franka_icem.planners import (
 from franka_icem.planners.transfer import workspace_hash
 from franka_icem.tasks import TASK_NAMES, Episode, Task, get_task
 from franka_icem.twin.config import TwinConfig, default_twin, load_twin
+from franka_icem.twin.clearance import HandClearanceMonitor
 from franka_icem.twin.env import TwinEnv
 from franka_icem.versions import software_versions
 
@@ -225,6 +226,8 @@ def make_twin_problem(env: TwinEnv, task: Task, episode: Episode, reward: str) -
     )
 
 
+_OPEN_SLACK = 0.004
+"""[m] a hand this much narrower than fully open holds what lies between its fingers."""
 _MAX_STOP_STEPS = 25
 """Control steps (1 s) the twin may take to bring a moving TCP to rest after the plan."""
 
@@ -238,6 +241,7 @@ class _TwinSystem:
         self.width: list[float] = [env.finger_width]
         self.objects: list[Array] = [self._objects()]
         self.applied: list[float] = []
+        self.clearance = HandClearanceMonitor(env.model, task.name, episode.n_objects)
 
     def _objects(self) -> Array:
         s = self.env.state()
@@ -247,7 +251,15 @@ class _TwinSystem:
         return self.env.get_state()
 
     def step(self, action: Array) -> None:
-        self.env.step(action)
+        step = len(self.applied)
+        env = self.env
+
+        def measure(data: Any) -> None:  # a closed hand around an object holds it
+            closed = float(data.qpos[env.finger_qpos_idx].sum()) < env.max_width - _OPEN_SLACK
+            held = env.objects_between_fingers(data.qpos) & closed
+            self.clearance.update(data, step, held)
+
+        env.step(action, after_substep=measure)
         self.applied.append(self.env.gripper_command)
         self.tcp.append(self.env.tcp.copy())
         self.width.append(self.env.finger_width)
@@ -346,7 +358,13 @@ def plan_task(
     last_gripper = float(result.actions[-1, 3]) if result.steps else 1.0
     tail = system.come_to_rest(last_gripper, req.rest_time) if req.rest_time > 0.0 else np.zeros((0, 4))
     actions = np.concatenate([result.actions, tail])
-    success = system.is_success() if req.rest_time > 0.0 else result.success
+    task_success = system.is_success() if req.rest_time > 0.0 else result.success
+    # the shared rule (franka_icem.contact_rules): a plan whose hand housing came within the
+    # clearance of an object it does not hold fails on the FR3, so it is no twin success either
+    clearance = system.clearance.record()
+    success = task_success and clearance.passed
+    if task_success and not clearance.passed:
+        log.info("task solved, but %s: no twin success", clearance.describe())
 
     final = env.state()
     if episode.n_objects:
@@ -369,6 +387,8 @@ def plan_task(
         "steps": result.steps,
         "rest_steps": int(tail.shape[0]),
         "success_before_rest": result.success,
+        "task_success": task_success,
+        "hand_clearance": clearance.to_dict(),
         "final_object_error": final_errors.tolist(),
         "max_steps": max_steps,
         "wall_time_s": wall,

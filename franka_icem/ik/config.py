@@ -7,6 +7,7 @@ from typing import Any, Literal
 
 import numpy as np
 
+from franka_icem.contact_rules import CLEARANCE
 from franka_icem.errors import ConfigError
 from franka_icem.gripper import HAND_MAX_FORCE, HAND_MAX_SPEED, HAND_MAX_WIDTH
 from franka_icem.limits import FR3_LIMITS, FR3Limits
@@ -132,7 +133,7 @@ class IKConfig:
     step_dt: float = 0.01
     max_iterations: int = 50
     convergence: float = 0.25
-    collision_margin: float = 0.005
+    collision_margin: float = CLEARANCE
     collision_detection_distance: float = 0.05
     damping: float = 1e-9
     solver: str = "daqp"

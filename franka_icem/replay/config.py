@@ -7,6 +7,7 @@ from typing import Any, Literal
 
 import numpy as np
 
+from franka_icem.contact_rules import MIN_CONTACT_FORCE, MIN_PENETRATION, PUSHING_TASKS, SETTLE_TIME
 from franka_icem.errors import ConfigError
 
 __all__ = ["FEEDFORWARD_MODES", "ReplayConfig"]
@@ -78,13 +79,13 @@ class ReplayConfig:
     feedforward: Literal["velocity", "none"] = "velocity"
     hand_force: float = 70.0
     gripper_ramp: bool = True
-    settle_time: float = 0.5
+    settle_time: float = SETTLE_TIME
     allowed_contacts: tuple[tuple[str, str], ...] = (("fr3_link0", "table"), ("fr3_link0", "floor"))
     finger_static_contact_unsafe: bool = True
-    pushing_tasks: tuple[str, ...] = ("push", "slide")
+    pushing_tasks: tuple[str, ...] = PUSHING_TASKS
     grasp_target_radius: float = 0.03
-    min_contact_force: float = 0.05
-    min_penetration: float = 5e-5
+    min_contact_force: float = MIN_CONTACT_FORCE
+    min_penetration: float = MIN_PENETRATION
     max_contact_events: int = 50
     joint_tracking_tolerance: float = 0.01
     tcp_tracking_tolerance: float = 0.005

@@ -282,22 +282,26 @@ def build_twin_spec(cfg: TwinConfig) -> mujoco.MjSpec:
     lo, hi = cfg.gripper.bounds_low, cfg.gripper.bounds_high
     if hand.first_joint() is not None:
         raise ModelError(f"the hand body {HAND_BODY!r} already has joints; cannot mount it on slides")
+    ph = cfg.physics
+    hand_mass = sum(float(b.mass) for b in _subtree(hand))
     for i, name in enumerate(SLIDE_JOINTS):
+        # with tcp_limits the hand weighs what the FR3 weighs at its TCP
+        armature = max(ph.tcp_mass[i] - hand_mass, 0.0) if ph.tcp_limits else 0.1
         hand.add_joint(name=name, type=mujoco.mjtJoint.mjJNT_SLIDE, axis=list(axes[i]),
                        ref=start[i], range=[lo[i], hi[i]], limited=mujoco.mjtLimited.mjLIMITED_TRUE,
-                       armature=0.1)
+                       armature=armature)
     for body in _subtree(hand):
         body.gravcomp = 1.0
         for geom in body.geoms:
             if geom.contype or geom.conaffinity:
                 _set_contact(geom, CONTACT_HAND)
-    ph = cfg.physics
     for i, name in enumerate(SLIDE_ACTUATORS):
         act = spec.add_actuator(name=name, target=name, trntype=mujoco.mjtTrn.mjTRN_JOINT)
         if ph.tcp_limits:
             # control: commanded TCP velocity [m/s]; the activation (the TCP target) integrates
             # it and stays inside the workspace
-            act.set_to_intvelocity(kp=ph.tcp_kp, kv=ph.tcp_kv)
+            mass, w = max(ph.tcp_mass[i], hand_mass), ph.tcp_bandwidth
+            act.set_to_intvelocity(kp=mass * w**2, kv=2.0 * ph.tcp_damping_ratio * w * mass)
             act.actrange = [lo[i], hi[i]]
             act.actlimited = mujoco.mjtLimited.mjLIMITED_TRUE
             act.ctrlrange = [-ph.tcp_max_speed[i], ph.tcp_max_speed[i]]

@@ -53,6 +53,11 @@ DEFAULT_TCP_MAX_SPEED: Vec3 = (0.55, 0.8, 0.6)
 """[m/s] TCP speed bound of the twin along base x, y, z: about the 25th percentile over the
 workspace of what the FR3 reaches inside the export's envelope (90 % of its joint velocity
 limits) in the worst direction of each axis (docs/tasks.md, ``benchmarks/fr3_tcp_capability.py``)."""
+DEFAULT_TCP_MASS: Vec3 = (2.9, 2.4, 7.8)
+"""[kg] the FR3's translational operational-space inertia at the TCP along base x, y, z: the median
+over the workspace of our model (``benchmarks/fr3_tcp_capability.py``)."""
+HAND_MASS = 0.7126
+"""[kg] the Franka Hand with its fingers (our model, ``robots/fr3/hand.xml``)."""
 DEFAULT_TCP_MAX_ACCEL: Vec3 = (2.0, 3.0, 2.5)
 """[m/s^2] TCP acceleration bound of the twin along base x, y, z, from the same measurement with
 90 % of the FR3's joint acceleration limits."""
@@ -112,18 +117,24 @@ class PhysicsConfig:
             settled (``gripper_blocking``).
         tcp_limits: the twin's TCP moves only as the FR3 can follow at the plan's own timing
             (default on). The x/y/z slides are then driven by integrated-velocity servos
-            (MuJoCo ``intvelocity``: the TCP target integrates a commanded velocity, gains
-            ``tcp_kp`` / ``tcp_kv``), and each control step the commanded velocity is the
+            (MuJoCo ``intvelocity``: the TCP target integrates a commanded velocity; see
+            ``tcp_mass`` and ``tcp_bandwidth``), and each control step the commanded velocity is the
             requested one (``action_scale * a[:3] / control_dt``) bounded by ``tcp_max_speed``,
             changed by at most ``tcp_max_accel * control_dt`` from the previous step's, and
             small enough to stop at the workspace bounds at ``tcp_max_accel``; both bounds are
             ellipsoids with these semi-axes (``|v / v_max| <= 1``). Off: the prototype's
             position servo (target = current TCP + ``action_scale * a[:3]``), which
             accelerates the hand at up to about 74 m/s^2.
-        tcp_kp, tcp_kv: gains [N/m], [N s/m] of the integrated-velocity slide servos
-            (``tcp_limits``): force = ``tcp_kp * (target - x) - tcp_kv * dx/dt``, limited to
-            ``slide_force``. With the defaults (10000, 200) the TCP follows its target with a
-            time constant of about 14 ms and lags it by 0.02 s times its speed.
+        tcp_mass: (3,) [kg] effective mass of the hand along base x, y, z (``tcp_limits``):
+            the slides get the armature that makes hand plus armature this heavy. The defaults
+            are the FR3's translational operational-space inertia at the TCP, the median over
+            the workspace of our model (2.9, 2.4, 7.8 kg; the hand alone weighs 0.71 kg), so
+            a block the hand bumps into moves the hand as little as it moves the arm.
+        tcp_bandwidth: [rad/s] natural frequency of the integrated-velocity slide servos
+            (``tcp_limits``); gains per axis: kp = m w^2, kv = 2 zeta w m. With the defaults
+            (110 rad/s, zeta 1.1) the TCP follows its target with a time constant of about
+            14 ms and lags it by 0.02 s times its speed.
+        tcp_damping_ratio: damping ratio zeta of those servos.
         tcp_max_speed: (3,) [m/s] semi-axes along base x, y, z of the TCP speed bound.
         tcp_max_accel: (3,) [m/s^2] semi-axes of the bound on the change of commanded velocity
             per control step, divided by ``control_dt``.
@@ -148,8 +159,9 @@ class PhysicsConfig:
     gripper_blocking: bool = True
     gripper_settle_speed: float = 0.01
     tcp_limits: bool = True
-    tcp_kp: float = 10000.0
-    tcp_kv: float = 200.0
+    tcp_mass: Vec3 = DEFAULT_TCP_MASS
+    tcp_bandwidth: float = 110.0
+    tcp_damping_ratio: float = 1.1
     tcp_max_speed: Vec3 = DEFAULT_TCP_MAX_SPEED
     tcp_max_accel: Vec3 = DEFAULT_TCP_MAX_ACCEL
     grasp_needs_object: bool = True
@@ -599,8 +611,10 @@ def _read_physics(t: _Table | None) -> PhysicsConfig:
         gripper_settle_speed=t.number("gripper_settle_speed", 0.01, lo=0.0, hi=1.0, lo_open=True,
                                       unit="m/s"),
         tcp_limits=t.boolean("tcp_limits", True),
-        tcp_kp=t.number("tcp_kp", 10000.0, lo=0.0, hi=1e6, lo_open=True, unit="N/m"),
-        tcp_kv=t.number("tcp_kv", 200.0, lo=0.0, hi=1e5, unit="N s/m"),
+        tcp_mass=_v3(t.vector("tcp_mass", 3, required=False, lo=HAND_MASS, hi=50.0, unit="kg"))
+        or DEFAULT_TCP_MASS,
+        tcp_bandwidth=t.number("tcp_bandwidth", 110.0, lo=1.0, hi=2000.0, unit="rad/s"),
+        tcp_damping_ratio=t.number("tcp_damping_ratio", 1.1, lo=0.1, hi=10.0),
         tcp_max_speed=_v3(t.vector("tcp_max_speed", 3, required=False, lo=0.0, hi=3.0, lo_open=True,
                                    unit="m/s")) or DEFAULT_TCP_MAX_SPEED,
         tcp_max_accel=_v3(t.vector("tcp_max_accel", 3, required=False, lo=0.0, hi=9.0, lo_open=True,

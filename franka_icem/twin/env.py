@@ -25,6 +25,7 @@ states without any ``MjData``.
 from __future__ import annotations
 
 import logging
+from collections.abc import Callable
 
 import mujoco
 import numpy as np
@@ -204,11 +205,13 @@ class TwinEnv:
         self.data.mocap_pos[self._goal_mocap] = goals
 
     # -- stepping -------------------------------------------------------------------------------
-    def step(self, action: Array) -> StateBatch:
+    def step(self, action: Array, after_substep: Callable[[mujoco.MjData], object] | None = None) -> StateBatch:
         """Apply one action for one control step (``substeps`` physics steps).
 
         Args:
             action: (4,) in [-1, 1] (values outside are clipped).
+            after_substep: called with :attr:`data` after every physics step (e.g. a
+                :class:`~franka_icem.twin.clearance.HandClearanceMonitor`'s update).
 
         Returns:
             The state after the step (leading shape ``()``).
@@ -218,7 +221,12 @@ class TwinEnv:
             raise ConfigError(f"action must be 4 finite numbers, got {a!r}")
         d = self.data
         d.ctrl[:] = self.action_to_ctrl(d.qpos, d.qvel, d.ctrl, a)
-        mujoco.mj_step(self.model, self.data, nstep=self.substeps)
+        if after_substep is None:
+            mujoco.mj_step(self.model, self.data, nstep=self.substeps)
+        else:
+            for _ in range(self.substeps):
+                mujoco.mj_step(self.model, self.data)
+                after_substep(self.data)
         return self.state()
 
     def state(self) -> StateBatch:
@@ -349,7 +357,11 @@ class TwinEnv:
                        np.sqrt(2.0 * self.tcp_max_accel * room_high))
 
     def object_between_fingers(self, qpos: Array) -> NDArray[np.bool_]:
-        """Whether an object's centre lies between the open fingers, for many states at once.
+        """Whether any object's centre lies between the fingers (:meth:`objects_between_fingers`)."""
+        return np.any(self.objects_between_fingers(qpos), axis=-1)
+
+    def objects_between_fingers(self, qpos: Array) -> NDArray[np.bool_]:
+        """Which objects' centres lie between the open fingers, for many states at once.
 
         Between: within the finger pads' reach along the closing axis (base y: half the open
         stroke plus the object's half width), within the pads' width plus the object's half
@@ -360,17 +372,15 @@ class TwinEnv:
             qpos: (..., nq).
 
         Returns:
-            (...,) bool; all False in a twin without objects.
+            (..., n_objects) bool.
         """
         qpos = np.asarray(qpos, dtype=np.float64)
-        if not self.cfg.n_objects:
-            return np.zeros(qpos.shape[:-1], dtype=bool)
         rel = qpos[..., self.object_qpos_idx[:, :3]] - qpos[..., None, self.slide_qpos_idx]
         half = self._object_half
         inside = ((np.abs(rel[..., 0]) <= _PAD_HALF_X + half[:, 0])
                   & (np.abs(rel[..., 1]) <= 0.5 * self.max_width + half[:, 1])
                   & (rel[..., 2] >= -half[:, 2]) & (rel[..., 2] <= _PAD_HEIGHT + half[:, 2]))
-        return np.any(inside, axis=-1)
+        return np.asarray(inside)
 
     def decode(self, qpos: Array, qvel: Array) -> StateBatch:
         """Task-relevant state from qpos / qvel of any leading shape (index arrays only).

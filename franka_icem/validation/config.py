@@ -7,6 +7,7 @@ from dataclasses import dataclass, field
 import numpy as np
 from numpy.typing import NDArray
 
+from franka_icem.contact_rules import CLEARANCE
 from franka_icem.errors import ConfigError
 from franka_icem.limits import FR3_LIMITS, FR3Limits
 from franka_icem.validation.robot_model import RobotModelSpec
@@ -95,7 +96,7 @@ class ValidationConfig:
     payload_mass: float | None = None
     default_payload_mass: float = 0.5
     self_collision_clearance: float = 0.005
-    obstacle_clearance: float = 0.005
+    obstacle_clearance: float = CLEARANCE
     finger_object_contact: bool = True
     plan_tolerance: float = 0.01
     plan_gripper_min_hold: int = 3
