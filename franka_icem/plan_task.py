@@ -34,8 +34,8 @@ from franka_icem.planners import (
 )
 from franka_icem.planners.transfer import workspace_hash
 from franka_icem.tasks import TASK_NAMES, Episode, Task, get_task
-from franka_icem.twin.config import TwinConfig, default_twin, load_twin
 from franka_icem.twin.clearance import HandClearanceMonitor
+from franka_icem.twin.config import TwinConfig, default_twin, load_twin
 from franka_icem.twin.env import TwinEnv
 from franka_icem.versions import software_versions
 
@@ -191,8 +191,10 @@ class PlanResult:
 def twin_workspace(cfg: TwinConfig) -> dict[str, Any]:
     """What must match for action sequences to transfer between two twins."""
     ph = cfg.physics
-    motion: dict[str, Any] = ({"tcp_max_speed": list(ph.tcp_max_speed), "tcp_max_accel": list(ph.tcp_max_accel)}
-                              if ph.tcp_limits else {})
+    motion: dict[str, Any] = {}
+    if ph.tcp_limits:
+        motion = {"tcp_max_speed": list(ph.tcp_max_speed), "tcp_max_accel": list(ph.tcp_max_accel),
+                  "tcp_mass": list(ph.tcp_mass)}
     return {
         **motion,
         "action_scale": cfg.physics.action_scale,

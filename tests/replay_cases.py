@@ -164,5 +164,5 @@ def scripted_twin_plan(task: str, seed: int, max_steps: int | None = None) -> Ca
         "twin": json.loads(json.dumps(dataclasses.asdict(cfg), default=str)),
         "episode": ep.to_dict(),
     }
-    return CartesianPlan(tcp=np.array(tcp), gripper=np.array(applied), gripper_width=np.array(width), actions=acts,
-                         dt=env.control_dt, task=task, success=env.success(), metadata=meta)
+    return CartesianPlan(tcp=np.array(tcp), gripper=np.array(applied), gripper_width=np.array(width),
+                         actions=acts, dt=env.control_dt, task=task, success=env.success(), metadata=meta)

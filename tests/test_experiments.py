@@ -479,8 +479,9 @@ def test_a_shorter_episode_limit_is_the_long_runs_prefix() -> None:
     # success_rate_within(T) reads a T-step run off a longer one. Check it against real T-step
     # runs of one iCEM+TL episode (here its success test held at step 6, was lost, and held again
     # from step 32 until the episode stopped at 37, settle_steps = 5).
+    # rest_time = 0: judged at the last planned step, not after the twin has come to rest
     base = {"name": "limit", "task": "reach", "planner": "icem-tl", "transfer_from": "push", "seeds": "0",
-            "samples": 16, "elites": 10, "horizon": 8}
+            "samples": 16, "elites": 10, "horizon": 8, "rest_time": 0.0}
 
     def run(limit: int) -> dict[str, Any]:
         row = run_episode(experiment_from_dict({**base, "max_steps": limit}).episodes()[0].with_threads(1))

@@ -7,6 +7,7 @@ from pathlib import Path
 
 import numpy as np
 import pytest
+from numpy.testing import assert_allclose
 from typer.testing import CliRunner
 
 from franka_icem.cartesian_plan import load_plan
@@ -64,7 +65,11 @@ def test_icem_tl_runs_on_stack_with_the_shipped_library() -> None:
     res = plan_task(TaskPlanConfig(task="stack", seed=0, max_steps=3))
     assert res.plan.metadata["planner"] == "icem-tl"
     assert res.plan.metadata["transfer_from"].endswith("pick_and_place.npz")
-    assert res.plan.num_steps == 3
+    # 3 planned steps, then the twin comes to rest and holds still for 0.5 s (13 steps)
+    rest = res.plan.metadata["rest_steps"]
+    assert res.plan.metadata["steps"] == 3 and rest >= 13
+    assert res.plan.num_steps == 3 + rest
+    assert_allclose(res.plan.actions[3:, :3], 0.0)
     assert not res.plan.success
 
 

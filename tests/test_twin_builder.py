@@ -176,8 +176,20 @@ def test_twin_hand_is_the_fr3_model_hand_with_twin_gains() -> None:
     assert act.ctrlrange.tolist() == [0.0, 0.08]
     assert act.gainprm[0] == cfg.physics.gripper_kp
     assert act.forcerange.tolist() == [-cfg.physics.gripper_force, cfg.physics.gripper_force]
+    # the slides: integrated-velocity servos on a hand as heavy as the FR3 at its TCP
+    ph = cfg.physics
     slide = twin.actuator("twin_z")
-    assert slide.gainprm[0] == 2000.0 and slide.biasprm[2] == -100.0
+    dof = twin.joint("twin_z").dofadr[0]
+    mass = twin.dof_armature[dof] + 0.7126
+    assert_allclose(mass, ph.tcp_mass[2], atol=1e-3)
+    assert_allclose(slide.gainprm[0], ph.tcp_mass[2] * ph.tcp_bandwidth**2)
+    assert_allclose(slide.biasprm[2], -2 * ph.tcp_damping_ratio * ph.tcp_bandwidth * ph.tcp_mass[2])
+    assert slide.dyntype == mujoco.mjtDyn.mjDYN_INTEGRATOR
+    assert slide.ctrlrange.tolist() == [-ph.tcp_max_speed[2], ph.tcp_max_speed[2]]
+    servo = dataclasses.replace(cfg, physics=dataclasses.replace(ph, tcp_limits=False))
+    old = compile_spec(build_twin_spec(servo))
+    proto = old.actuator("twin_z")
+    assert proto.gainprm[0] == 2000.0 and proto.biasprm[2] == -100.0
     assert slide.forcerange.tolist() == [-60.0, 60.0]
 
 
@@ -252,6 +264,7 @@ def test_the_hand_stops_short_of_a_shelf_board_by_the_clearance() -> None:
     # TCP 5 mm below the board's top at its x, moving +y towards its near edge
     x = float(board.pos[0])
     d.qpos[env.slide_qpos_idx] = [x, y_edge - 0.12, top - 0.005]
+    d.act[env.slide_act_idx] = d.qpos[env.slide_qpos_idx]  # the servo's target goes along
     mujoco.mj_forward(m, d)
     for _ in range(40):
         env.step(np.array([0.0, 1.0, 0.0, 1.0]))

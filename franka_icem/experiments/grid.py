@@ -72,12 +72,13 @@ replays the plan on the FR3."""
 
 AXIS_KEYS = (
     "task", "planner", "reward", "transfer_from", "samples", "elites", "iterations", "horizon",
-    "max_steps", "settle_steps",
+    "max_steps", "settle_steps", "rest_time",
 )
 """Keys that may be a single value or a list (an axis)."""
 
 _STR_AXES = ("task", "planner", "reward", "transfer_from")
 _INT_AXES = ("samples", "elites", "iterations", "horizon", "max_steps", "settle_steps")
+_FLOAT_AXES = ("rest_time",)
 _PLANNER_AXES = ("samples", "elites", "iterations", "horizon")
 _CELL_KEYS = (*AXIS_KEYS, "seeds", "label", "twin", "settings")
 _TOP_KEYS = ("name", "description", "mode", *_CELL_KEYS, "cell")
@@ -110,6 +111,8 @@ class EpisodeSpec:
         seed: episode and planner seed.
         max_steps: episode limit [control steps].
         settle_steps: further steps after the first success (see ``TaskPlanConfig``).
+        rest_time: [s] the twin holds still this long after the plan before its success test
+            (see ``TaskPlanConfig``).
         twin: twin description file, or None for ``scenes/<task>.toml``.
         config: planner settings; ``threads`` is set by the runner and is not part of the
             identity (batched rollouts give the same result on any thread count).
@@ -130,6 +133,7 @@ class EpisodeSpec:
     settle_steps: int
     twin: str | None
     config: PlannerConfig
+    rest_time: float = TaskPlanConfig.rest_time
     inputs_sha256: Mapping[str, str] = field(default_factory=dict)
 
     def identity(self) -> dict[str, Any]:
@@ -139,7 +143,7 @@ class EpisodeSpec:
         return {
             "mode": self.mode, "task": self.task, "planner": self.planner, "reward": self.reward,
             "transfer_from": self.transfer_from, "seed": self.seed, "max_steps": self.max_steps,
-            "settle_steps": self.settle_steps, "planner_config": config,
+            "settle_steps": self.settle_steps, "rest_time": self.rest_time, "planner_config": config,
             "inputs_sha256": dict(sorted(self.inputs_sha256.items())),
         }
 
@@ -171,7 +175,7 @@ class EpisodeSpec:
             task=self.task, planner=self.planner, reward=self.reward,
             transfer_from=self.transfer_from, config=self.config, seed=self.seed,
             twin=Path(self.twin) if self.twin is not None else None, max_steps=self.max_steps,
-            settle_steps=self.settle_steps,
+            settle_steps=self.settle_steps, rest_time=self.rest_time,
         )
 
 
@@ -229,6 +233,9 @@ def _axis_values(key: str, value: Any, where: str) -> list[Any]:
         if key in _STR_AXES:
             if not isinstance(v, str) or not v:
                 raise ConfigError(f"{where}: {key} must be a non-empty string or a list of them, got {v!r}")
+        elif key in _FLOAT_AXES:
+            if not isinstance(v, int | float) or isinstance(v, bool):
+                raise ConfigError(f"{where}: {key} must be a number or a list of numbers, got {v!r}")
         elif not isinstance(v, int) or isinstance(v, bool):
             raise ConfigError(f"{where}: {key} must be an integer or a list of integers, got {v!r}")
     if len(set(values)) != len(values):
@@ -399,6 +406,7 @@ class ExperimentSpec:
                 transfer_from=values.get("transfer_from"), config=config, seed=seed,
                 max_steps=values.get("max_steps"),
                 settle_steps=values.get("settle_steps", TaskPlanConfig.settle_steps),
+                rest_time=float(values.get("rest_time", TaskPlanConfig.rest_time)),
             ).resolved()
         except ConfigError as exc:
             raise ConfigError(f"{where}: {exc}") from exc
@@ -441,7 +449,7 @@ class ExperimentSpec:
             experiment=self.name, label=label, mode=self.mode, task=task, planner=req.planner,
             reward=req.reward, transfer_from=req.transfer_from, seed=seed, max_steps=steps,
             settle_steps=req.settle_steps, twin=twin, config=req.config.replace(threads=0),
-            inputs_sha256=inputs,
+            rest_time=req.rest_time, inputs_sha256=inputs,
         )
 
 

@@ -11,6 +11,7 @@ from franka_icem.errors import TrajectoryFormatError
 from franka_icem.io_utils import sha256_file
 from franka_icem.joint_trajectory import JointTrajectory
 from franka_icem.limits import FR3_LIMITS
+from franka_icem.timing.retime import timing_summary
 from franka_icem.trajectory_io import timeline_from_trajectory
 from franka_icem.trajectory_io._plain import plain
 from franka_icem.validation.report import ValidationReport
@@ -91,6 +92,7 @@ def build_manifest(
             "start_q": traj.start_q.tolist(),
             "metadata": plain(traj.metadata),
         },
+        "timing": timing_summary(traj.metadata),
         "source_plan": None if source_plan is None else {
             "path": str(source_plan),
             "file_sha256": sha256_file(source_plan),

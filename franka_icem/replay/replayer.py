@@ -31,6 +31,7 @@ from franka_icem.replay.fr3_scene import FR3Scene, episode_from_dict
 from franka_icem.replay.hand import HandModel
 from franka_icem.replay.report import GripperOutcome, ReplayRecording, ReplayReport
 from franka_icem.tasks import Episode, StateBatch
+from franka_icem.timing.retime import timing_summary
 from franka_icem.trajectory_io.timeline import HOLD, estimate_derivatives, timeline_from_trajectory
 from franka_icem.twin.config import TwinConfig
 
@@ -428,6 +429,7 @@ def replay_trajectory(
         wall_time=wall,
         config=config.to_dict(),
         source=dict(source or {}),
+        timing=timing_summary(traj.metadata),
         recording=recording,
     )
     logger.info("replayed %.2f s of %s in %.2f s: %s", report.duration, report.task, wall,

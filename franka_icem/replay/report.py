@@ -134,6 +134,8 @@ class ReplayReport:
         wall_time: [s] computation time of the replay.
         config: the ReplayConfig as a dict.
         source: provenance (trajectory file, plan file and hash, twin file).
+        timing: the trajectory's timing against its plan's
+            (:func:`~franka_icem.timing.retime.timing_summary`), or None when unknown.
         recording: the time series (not part of :meth:`to_dict`).
     """
 
@@ -163,6 +165,7 @@ class ReplayReport:
     wall_time: float
     config: dict[str, Any] = field(default_factory=dict)
     source: dict[str, Any] = field(default_factory=dict)
+    timing: dict[str, Any] | None = None
     recording: ReplayRecording | None = field(default=None, repr=False, compare=False)
 
     def summary(self) -> str:
@@ -180,6 +183,11 @@ class ReplayReport:
         lines.append(f"  peak torque {ratio[j]:.0%} of the limit ({ARM_JOINT_NAMES[j]}, "
                      f"{self.peak_torque[j]:.1f} Nm); gripper {self.peak_gripper_force:.1f} N; "
                      f"{self.num_unplanned_contacts} unplanned contact(s)")
+        if self.timing is not None and self.timing.get("ratio") is not None:
+            scales = ", ".join(f"{x:.2f}" for x in self.timing["segments"])
+            tm = self.timing
+            lines.append(f"  timing: {tm['timing']}; arm motion {tm['arm_duration']:.2f} s for the twin's "
+                         f"{tm['plan_duration']:.2f} s ({tm['ratio']:.2f} x; per segment {scales})")
         lines += [f"  warning: {w}" for w in self.warnings]
         return "\n".join(lines)
 
@@ -214,6 +222,7 @@ class ReplayReport:
             "wall_time": self.wall_time,
             "config": self.config,
             "source": self.source,
+            "timing": self.timing,
         }
 
 

@@ -40,7 +40,7 @@ from franka_icem.timing.jerk_filter import moving_average, path_deviation
 from franka_icem.timing.ruckig_move import ruckig_move
 from franka_icem.timing.toppra_segment import plan_timed_reference, toppra_reference
 
-__all__ = ["SegmentTiming", "plan_waypoints", "retime", "retime_segment"]
+__all__ = ["SegmentTiming", "plan_waypoints", "retime", "retime_segment", "timing_summary"]
 
 logger = logging.getLogger(__name__)
 
@@ -284,3 +284,32 @@ def retime(path: JointPath, config: RetimeConfig | None = None) -> JointTrajecto
     if not final.passed:  # each segment passed on its own; only a join can fail here
         raise TimeParameterizationError(f"retimed trajectory violates limits:\n{final.summary()}")
     return traj
+
+
+def timing_summary(metadata: dict[str, Any]) -> dict[str, Any] | None:
+    """How a trajectory's arm motion compares with its plan's timing, from its metadata.
+
+    Args:
+        metadata: a trajectory's metadata (``metadata["retime"]["segments"]`` as :func:`retime`
+            writes it; survives every export format that keeps metadata).
+
+    Returns:
+        ``{"timing", "segments": [time_scale per follow segment], "arm_duration",
+        "plan_duration", "ratio"}`` ([s]; ``ratio`` = arm / plan duration over the follow
+        segments, 1 = the twin's own timing), or None without retiming metadata or plan timing.
+    """
+    segments = (metadata.get("retime") or {}).get("segments") or []
+    follow = [s for s in segments if s.get("kind") == "follow"]
+    timed = [s for s in follow if s.get("plan_duration")]
+    if not timed:
+        return None
+    arm = float(sum(s["duration"] for s in timed))
+    plan = float(sum(s["plan_duration"] for s in timed))
+    modes = sorted({str(s.get("timing", "optimal")) for s in follow})
+    return {
+        "timing": modes[0] if len(modes) == 1 else "+".join(modes),
+        "segments": [float(s["time_scale"]) for s in timed],
+        "arm_duration": arm,
+        "plan_duration": plan,
+        "ratio": arm / plan if plan > 0.0 else None,
+    }

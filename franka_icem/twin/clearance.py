@@ -83,8 +83,8 @@ class HandClearanceMonitor:
         self.model = model
         self.exempt = task_name in PUSHING_TASKS
         hand = model.body(HAND_BODY).id
-        self._housing = [g for g in range(model.ngeom)
-                         if model.geom_bodyid[g] == hand and (model.geom_contype[g] or model.geom_conaffinity[g])]
+        collides = (model.geom_contype != 0) | (model.geom_conaffinity != 0)
+        self._housing = [g for g in range(model.ngeom) if model.geom_bodyid[g] == hand and collides[g]]
         self._objects: list[tuple[int, list[int]]] = []
         for k in range(n_objects):
             body = model.body(f"{OBJECT_PREFIX}{k}").id

@@ -50,9 +50,10 @@ Vec2 = tuple[float, float]
 Vec3 = tuple[float, float, float]
 
 DEFAULT_TCP_MAX_SPEED: Vec3 = (0.55, 0.8, 0.6)
-"""[m/s] TCP speed bound of the twin along base x, y, z: about the 25th percentile over the
-workspace of what the FR3 reaches inside the export's envelope (90 % of its joint velocity
-limits) in the worst direction of each axis (docs/tasks.md, ``benchmarks/fr3_tcp_capability.py``)."""
+"""[m/s] TCP speed bound of the twin along base x, y, z. What the FR3 reaches inside the export's
+envelope (90 % of its joint velocity limits) with the hand pointing down, over the workspace
+(``benchmarks/fr3_tcp_capability.py``, docs/tasks.md): x at its 25th percentile (0.56 m/s; the
+elbow limits it), y and z below their 10th (0.95 and 0.74 m/s)."""
 DEFAULT_TCP_MASS: Vec3 = (2.9, 2.4, 7.8)
 """[kg] the FR3's translational operational-space inertia at the TCP along base x, y, z: the median
 over the workspace of our model (``benchmarks/fr3_tcp_capability.py``)."""
@@ -60,7 +61,8 @@ HAND_MASS = 0.7126
 """[kg] the Franka Hand with its fingers (our model, ``robots/fr3/hand.xml``)."""
 DEFAULT_TCP_MAX_ACCEL: Vec3 = (2.0, 3.0, 2.5)
 """[m/s^2] TCP acceleration bound of the twin along base x, y, z, from the same measurement with
-90 % of the FR3's joint acceleration limits."""
+90 % of the FR3's joint acceleration limits: x just below its 25th percentile (2.13 m/s^2), y and
+z below their 10th (3.28 and 2.61 m/s^2)."""
 Rgba = tuple[float, float, float, float]
 
 OBJECT_SHAPES: tuple[str, ...] = ("box", "cylinder")

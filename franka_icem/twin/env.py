@@ -205,7 +205,9 @@ class TwinEnv:
         self.data.mocap_pos[self._goal_mocap] = goals
 
     # -- stepping -------------------------------------------------------------------------------
-    def step(self, action: Array, after_substep: Callable[[mujoco.MjData], object] | None = None) -> StateBatch:
+    def step(
+        self, action: Array, after_substep: Callable[[mujoco.MjData], object] | None = None,
+    ) -> StateBatch:
         """Apply one action for one control step (``substeps`` physics steps).
 
         Args:
