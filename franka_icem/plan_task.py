@@ -34,8 +34,8 @@ from franka_icem.planners import (
 )
 from franka_icem.planners.transfer import workspace_hash
 from franka_icem.tasks import TASK_NAMES, Episode, Task, get_task
-from franka_icem.twin.clearance import HandClearanceMonitor
 from franka_icem.twin.config import TwinConfig, default_twin, load_twin
+from franka_icem.twin.contact_monitor import ContactMonitor
 from franka_icem.twin.env import TwinEnv
 from franka_icem.versions import software_versions
 
@@ -77,7 +77,7 @@ TASK_DEFAULTS: dict[str, TaskDefaults] = {
     "reach": TaskDefaults("icem", "dense", None, PlannerConfig(horizon=15)),
     "push": TaskDefaults("icem", "dense", None, PlannerConfig()),
     "slide": TaskDefaults("icem-tl", "dense", "push", PlannerConfig(elites=10)),
-    "pick_and_place": TaskDefaults("icem", "dense", None, PlannerConfig()),
+    "pick_and_place": TaskDefaults("icem", "careful", None, PlannerConfig()),
     "stack": TaskDefaults("icem-tl", "staged", "pick_and_place", PlannerConfig(elites=20), 250),
     "stack3": TaskDefaults("icem-tl", "staged", "pick_and_place", PlannerConfig(elites=20), 400),
     "shelf1": TaskDefaults("icem", "staged", None, PlannerConfig(elites=20), 250),
@@ -243,7 +243,7 @@ class _TwinSystem:
         self.width: list[float] = [env.finger_width]
         self.objects: list[Array] = [self._objects()]
         self.applied: list[float] = []
-        self.clearance = HandClearanceMonitor(env.model, task.name, episode.n_objects)
+        self.contacts = ContactMonitor(env.model, task.name, episode.n_objects)
 
     def _objects(self) -> Array:
         s = self.env.state()
@@ -258,8 +258,8 @@ class _TwinSystem:
 
         def measure(data: Any) -> None:  # a closed hand around an object holds it
             closed = float(data.qpos[env.finger_qpos_idx].sum()) < env.max_width - _OPEN_SLACK
-            held = env.objects_between_fingers(data.qpos) & closed
-            self.clearance.update(data, step, held)
+            zone = env.objects_between_fingers(data.qpos)
+            self.contacts.update(data, step, held=zone & closed, grasp_zone=zone)
 
         env.step(action, after_substep=measure)
         self.applied.append(self.env.gripper_command)
@@ -361,12 +361,13 @@ def plan_task(
     tail = system.come_to_rest(last_gripper, req.rest_time) if req.rest_time > 0.0 else np.zeros((0, 4))
     actions = np.concatenate([result.actions, tail])
     task_success = system.is_success() if req.rest_time > 0.0 else result.success
-    # the shared rule (franka_icem.contact_rules): a plan whose hand housing came within the
-    # clearance of an object it does not hold fails on the FR3, so it is no twin success either
-    clearance = system.clearance.record()
-    success = task_success and clearance.passed
-    if task_success and not clearance.passed:
-        log.info("task solved, but %s: no twin success", clearance.describe())
+    # the shared rules (franka_icem.contact_rules): a plan whose hand housing came within the
+    # clearance of an object it does not hold, or whose finger touched an object outside a grasp,
+    # fails on the FR3, so it is no twin success either
+    contacts = system.contacts.record()
+    success = task_success and contacts.passed
+    if task_success and not contacts.passed:
+        log.info("task solved, but %s: no twin success", contacts.describe())
 
     final = env.state()
     if episode.n_objects:
@@ -390,7 +391,7 @@ def plan_task(
         "rest_steps": int(tail.shape[0]),
         "success_before_rest": result.success,
         "task_success": task_success,
-        "hand_clearance": clearance.to_dict(),
+        "contact_rules": contacts.to_dict(),
         "final_object_error": final_errors.tolist(),
         "max_steps": max_steps,
         "wall_time_s": wall,

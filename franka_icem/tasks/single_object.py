@@ -15,6 +15,7 @@ from franka_icem.tasks.sampling import (
     sample_lift,
     sample_object_starts,
 )
+from franka_icem.tasks.staged_reward import transfer_penalty
 
 if TYPE_CHECKING:
     from franka_icem.twin.config import TwinConfig
@@ -32,10 +33,14 @@ class SingleObjectTask(Task):
         ``sparse``: 0 on success, else -1.
         ``shaped``: ``dense - gripper_weight * |p_tcp - p_obj|``, which tells a planner where the
         object is before it moves.
+        ``careful``: ``shaped`` minus the staged reward's FR3 terms
+        (:func:`~franka_icem.tasks.staged_reward.transfer_penalty`: the hand body keeps its
+        clearance, the object is not pushed over the table or dropped), so a plan grasps and
+        carries the object the way the FR3 judge accepts.
     """
 
     n_objects: ClassVar[int] = 1
-    reward_kinds: ClassVar[tuple[str, ...]] = ("dense", "sparse", "shaped")
+    reward_kinds: ClassVar[tuple[str, ...]] = ("dense", "sparse", "shaped", "careful")
     gripper_weight: ClassVar[float] = 0.5
     goals_in_workspace: ClassVar[bool] = True
     """Whether goals must lie inside the gripper's xy workspace (not so for slide)."""
@@ -80,4 +85,8 @@ class SingleObjectTask(Task):
         if kind == "dense":
             return -d
         reach = np.linalg.norm(states.tcp - states.objects_pos[..., 0, :], axis=-1)
-        return np.asarray(-d - self.gripper_weight * reach)
+        shaped = -d - self.gripper_weight * reach
+        if kind == "careful":
+            shaped = shaped - transfer_penalty(states.objects_pos, states.tcp, states.finger_width,
+                                               objects_linvel=states.objects_linvel)
+        return np.asarray(shaped)

@@ -51,7 +51,7 @@ from numpy.typing import NDArray
 
 from franka_icem.errors import ConfigError
 
-__all__ = ["StagedRewardConfig", "staged_reward"]
+__all__ = ["StagedRewardConfig", "staged_reward", "transfer_penalty"]
 
 Array = NDArray[np.float64]
 
@@ -103,7 +103,7 @@ class StagedRewardConfig:
     clearance_radius: float = 0.02
     open_weight: float = 0.2
     max_width: float = 0.08
-    hand_weight: float = 20.0
+    hand_weight: float = 100.0
     hand_offset: float = 0.0834
     hand_half_extents: tuple[float, float, float] = (0.033, 0.1035, 0.047)
     hand_clearance: float = 0.008
@@ -182,24 +182,7 @@ def staged_reward(
     reach = np.linalg.norm(p - np.asarray(tcp)[..., None, :], axis=-1)
     opening = np.clip(np.asarray(finger_width) / cfg.max_width, 0.0, 1.0)
     total = np.sum(progress, axis=-1) - np.sum(active * reach, axis=-1) + cfg.open_weight * g_all * opening
-    if cfg.hand_weight > 0.0:
-        hand = np.asarray(tcp)[..., None, :] + np.array([0.0, 0.0, cfg.hand_offset])
-        reach_out = np.asarray(cfg.hand_half_extents) + cfg.object_half_size + cfg.hand_clearance
-        overlap = np.maximum(0.0, reach_out - np.abs(p - hand)).min(axis=-1)  # (..., n)
-        total = total - cfg.hand_weight * np.sum(overlap, axis=-1)
-    if objects_linvel is not None and (cfg.push_weight > 0.0 or cfg.drop_weight > 0.0):
-        v = np.asarray(objects_linvel, dtype=np.float64)
-        held = _sigmoid((cfg.held_radius - reach) / cfg.gate_width)  # between the fingers
-        if cfg.push_weight > 0.0:
-            low = _sigmoid((cfg.object_half_size + cfg.push_height - p[..., 2]) / cfg.gate_width)
-            fast = np.maximum(0.0, np.linalg.norm(v[..., :2], axis=-1) - cfg.push_speed)
-            slide = fast * low * (1.0 - held)  # (..., n)
-            total = total - cfg.push_weight * np.sum(slide, axis=-1)
-        if cfg.drop_weight > 0.0:
-            closed = _sigmoid((2.0 * cfg.object_half_size + cfg.grip_margin
-                               - np.asarray(finger_width)[..., None]) / cfg.gate_width)
-            falling = np.maximum(0.0, -v[..., 2] - cfg.drop_speed)
-            total = total - cfg.drop_weight * np.sum(falling * (1.0 - held * closed), axis=-1)
+    total = total - transfer_penalty(p, tcp, finger_width, cfg, objects_linvel)
     if cfg.obstacle_weight > 0.0 and obstacles is not None and len(obstacles):
         boxes = np.asarray(obstacles, dtype=np.float64).reshape(-1, 6)
         grow = np.array([cfg.obstacle_clearance, cfg.obstacle_clearance, 0.0])
@@ -208,3 +191,53 @@ def staged_reward(
         overlap = np.maximum(0.0, gap).min(axis=-1)  # (..., n, m)
         total = total - cfg.obstacle_weight * np.sum(overlap, axis=(-2, -1))
     return np.asarray(total)
+
+
+def transfer_penalty(
+    objects_pos: Array,
+    tcp: Array,
+    finger_width: Array,
+    config: StagedRewardConfig | None = None,
+    objects_linvel: Array | None = None,
+) -> Array:
+    """The staged reward's three terms that make a plan transfer to the FR3, as a penalty >= 0.
+
+    The hand body keeps ``hand_clearance`` from every object (``hand_weight``); objects do not
+    slide over the table faster than ``push_speed`` unless they are between the fingers
+    (``push_weight``); objects the closed fingers do not grip do not fall faster than
+    ``drop_speed`` (``drop_weight``). Used by :func:`staged_reward` and by the one-object tasks'
+    ``careful`` reward.
+
+    Args:
+        objects_pos: (..., n, 3) [m] object centres.
+        tcp: (..., 3) [m] TCP position.
+        finger_width: (...,) [m] finger opening.
+        config: parameters.
+        objects_linvel: (..., n, 3) [m/s] object velocities (None: no push and drop terms).
+
+    Returns:
+        (...,) the penalty (subtract it from a reward).
+    """
+    cfg = config or StagedRewardConfig()
+    p = np.asarray(objects_pos, dtype=np.float64)
+    reach = np.linalg.norm(p - np.asarray(tcp)[..., None, :], axis=-1)
+    total = np.zeros(p.shape[:-2])
+    if cfg.hand_weight > 0.0:
+        hand = np.asarray(tcp)[..., None, :] + np.array([0.0, 0.0, cfg.hand_offset])
+        reach_out = np.asarray(cfg.hand_half_extents) + cfg.object_half_size + cfg.hand_clearance
+        overlap = np.maximum(0.0, reach_out - np.abs(p - hand)).min(axis=-1)  # (..., n)
+        total = total + cfg.hand_weight * np.sum(overlap, axis=-1)
+    if objects_linvel is not None and (cfg.push_weight > 0.0 or cfg.drop_weight > 0.0):
+        v = np.asarray(objects_linvel, dtype=np.float64)
+        held = _sigmoid((cfg.held_radius - reach) / cfg.gate_width)  # between the fingers
+        if cfg.push_weight > 0.0:
+            low = _sigmoid((cfg.object_half_size + cfg.push_height - p[..., 2]) / cfg.gate_width)
+            fast = np.maximum(0.0, np.linalg.norm(v[..., :2], axis=-1) - cfg.push_speed)
+            slide = fast * low * (1.0 - held)  # (..., n)
+            total = total + cfg.push_weight * np.sum(slide, axis=-1)
+        if cfg.drop_weight > 0.0:
+            closed = _sigmoid((2.0 * cfg.object_half_size + cfg.grip_margin
+                               - np.asarray(finger_width)[..., None]) / cfg.gate_width)
+            falling = np.maximum(0.0, -v[..., 2] - cfg.drop_speed)
+            total = total + cfg.drop_weight * np.sum(falling * (1.0 - held * closed), axis=-1)
+    return total
