@@ -19,6 +19,7 @@ import numpy as np
 from numpy.typing import NDArray
 
 from franka_icem.cartesian_plan import CartesianPlan
+from franka_icem.contact_rules import HandEvent, grasp_windows
 from franka_icem.errors import ConfigError
 from franka_icem.planners import (
     PLANNER_NAMES,
@@ -244,6 +245,7 @@ class _TwinSystem:
         self.objects: list[Array] = [self._objects()]
         self.applied: list[float] = []
         self.contacts = ContactMonitor(env.model, task.name, episode.n_objects)
+        self.hand_events: list[HandEvent] = []
 
     def _objects(self) -> Array:
         s = self.env.state()
@@ -258,11 +260,16 @@ class _TwinSystem:
 
         def measure(data: Any) -> None:  # a closed hand around an object holds it
             closed = float(data.qpos[env.finger_qpos_idx].sum()) < env.max_width - _OPEN_SLACK
-            zone = env.objects_between_fingers(data.qpos)
-            self.contacts.update(data, step, held=zone & closed, grasp_zone=zone)
+            self.contacts.update(data, step, held=env.objects_between_fingers(data.qpos) & closed)
 
+        command = self.env.gripper_command
         env.step(action, after_substep=measure)
         self.applied.append(self.env.gripper_command)
+        if self.applied[-1] != command:  # a hand call: what lies between the fingers is its target
+            between = np.flatnonzero(env.objects_between_fingers(env.data.qpos))
+            closes = self.applied[-1] < command
+            self.hand_events.append(HandEvent(index=step, closes=closes, opens=not closes,
+                                              target=int(between[0]) if closes and between.size else None))
         self.tcp.append(self.env.tcp.copy())
         self.width.append(self.env.finger_width)
         self.objects.append(self._objects())
@@ -364,7 +371,7 @@ def plan_task(
     # the shared rules (franka_icem.contact_rules): a plan whose hand housing came within the
     # clearance of an object it does not hold, or whose finger touched an object outside a grasp,
     # fails on the FR3, so it is no twin success either
-    contacts = system.contacts.record()
+    contacts = system.contacts.record(grasp_windows(system.hand_events, len(system.applied)))
     success = task_success and contacts.passed
     if task_success and not contacts.passed:
         log.info("task solved, but %s: no twin success", contacts.describe())

@@ -291,3 +291,69 @@ def test_joint_path_and_trajectory_json_round_trip(tmp_path) -> None:  # type: i
     assert_allclose(again.segments[0].ddq, traj.segments[0].ddq, atol=0)
     assert again.gripper_actions == traj.gripper_actions
     assert again.metadata["retime"]["segments"][0]["kind"] == "follow"
+
+
+# --- plan timing ---------------------------------------------------------------------------------
+def _scripted_push_path():  # type: ignore[no-untyped-def]
+    from franka_icem.ik import IKConfig, plan_to_joint_path
+    from tests import replay_cases as rc
+
+    plan = rc.scripted_twin_plan("push", 0)
+    return plan, plan_to_joint_path(plan, IKConfig())
+
+
+def test_plan_timing_keeps_the_twins_pace() -> None:
+    """The default export follows the plan's own timing: the arm motion takes at most 1.1 x the
+    twin's time (measured on the scripted push: 1.03, the conservative timing 1.25), and the
+    commanded joints pass the plan's waypoints at about the twin's times."""
+    from franka_icem.timing import plan_waypoints, timing_summary
+
+    plan, path = _scripted_push_path()
+    assert path.plan_dt == pytest.approx(plan.dt)
+    faithful = retime(path, RetimeConfig())
+    conservative = retime(path, RetimeConfig(timing="optimal"))
+    fast, slow = timing_summary(faithful.metadata), timing_summary(conservative.metadata)
+    assert fast is not None and fast["timing"] == "plan" and slow is not None and slow["timing"] == "optimal"
+    assert 1.0 <= fast["ratio"] <= 1.1 and fast["ratio"] < slow["ratio"]
+    assert fast["plan_duration"] == pytest.approx(plan.num_steps * plan.dt)
+    # time-faithful: the follow segment's joint positions at the plan's control steps (shifted by
+    # how much longer the segment is) stay within 0.05 rad of the IK's waypoints
+    seg = faithful.segments[1]
+    q_wp, t_wp = plan_waypoints(path.segments[1], plan.dt)
+    scale = (seg.q.shape[0] - 1) * 1e-3 / t_wp[-1]
+    rows = np.minimum(np.round(t_wp * scale / 1e-3).astype(int), seg.q.shape[0] - 1)
+    assert np.max(np.abs(seg.q[rows] - q_wp)) < 0.05
+
+
+def test_plan_timing_is_recorded_per_segment_and_limits_still_hold() -> None:
+    from franka_icem.timing import check_trajectory
+
+    _, path = _scripted_push_path()
+    traj = retime(path)
+    segments = traj.metadata["retime"]["segments"]
+    assert [s["timing"] for s in segments] == ["move", "plan"]
+    assert segments[0]["time_scale"] is None and segments[1]["time_scale"] >= 1.0
+    assert check_trajectory(traj, RetimeConfig().envelope()).passed
+    # a path without plan timing is timed as fast as its limits allow, as before
+    untimed = JointPath(segments=path.segments, gripper_actions=path.gripper_actions,
+                        initial_gripper_width=path.initial_gripper_width)
+    assert [s["timing"] for s in retime(untimed).metadata["retime"]["segments"]] == ["move", "optimal"]
+
+
+def test_plan_speed_slows_the_whole_plan() -> None:
+    from franka_icem.timing import timing_summary
+
+    _, path = _scripted_push_path()
+    half = timing_summary(retime(path, RetimeConfig(plan_speed=0.5)).metadata)
+    assert half is not None and half["ratio"] >= 2.0
+
+
+def test_plan_timed_reference_rejects_bad_times() -> None:
+    from franka_icem.timing.toppra_segment import plan_timed_reference
+
+    q = np.tile(HOME_Q, (3, 1))
+    with pytest.raises(TimeParameterizationError, match="strictly increasing"):
+        plan_timed_reference(q, np.array([0.0, 0.1, 0.1]), FR3_LIMITS, speed_scale=1.0, accel_scale=1.0,
+                             plan_speed=1.0, grid_period=0.004, min_gridpoints=10, max_gridpoints=100)
+    with pytest.raises(ConfigError, match="timing must be 'plan' or 'optimal'"):
+        RetimeConfig(timing="fast")

@@ -301,3 +301,39 @@ def test_env_for_another_compatible_task() -> None:
     assert env.task.name == "pick_and_place"
     with pytest.raises(ConfigError, match="task 'stack' needs exactly 2 object"):
         TwinEnv(cfg, "stack")
+
+
+def test_no_hand_call_grasps_nothing() -> None:
+    """Gripper hygiene at the plan level: a plan that asks to close on nothing and reopen (as a
+    planner's stray samples do) records no hand call, so its trajectory makes none; the same
+    close around a block is one grasp."""
+    from franka_icem.cartesian_plan import CartesianPlan
+    from franka_icem.ik.config import GripperConfig
+    from franka_icem.ik.plan_to_path import gripper_events
+
+    env = TwinEnv(default_twin("stack"))
+    ep = env.reset(0)
+
+    def record(actions: list[np.ndarray]) -> CartesianPlan:
+        tcp, width, applied = [env.tcp], [env.finger_width], []
+        for a in actions:
+            env.step(a)
+            tcp.append(env.tcp)
+            width.append(env.finger_width)
+            applied.append(env.gripper_command)
+        return CartesianPlan(tcp=np.array(tcp), gripper=np.array(applied), gripper_width=np.array(width),
+                             actions=np.array(actions), dt=env.control_dt, task="stack", success=False)
+
+    flicker = [np.array([0.0, 0.0, 0.0, -1.0])] * 8 + [np.array([0.0, 0.0, 0.0, 1.0])] * 8
+    plan = record(flicker)
+    assert np.all(plan.gripper == 1.0) and np.min(plan.gripper_width) > 0.079
+    assert gripper_events(plan, GripperConfig())[1] == []
+    # around a block the close goes through: one grasp event
+    env.reset(0)
+    block = ep.object_start[0, :3]
+    env.data.qpos[env.slide_qpos_idx] = block
+    env.data.act[env.slide_act_idx] = block
+    mujoco.mj_forward(env.model, env.data)
+    plan = record([np.array([0.0, 0.0, 0.0, -1.0])] * 10)
+    events = gripper_events(plan, GripperConfig())[1]
+    assert len(events) == 1 and events[0].close and events[0].action.kind == "grasp"

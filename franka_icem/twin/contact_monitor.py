@@ -10,8 +10,9 @@ inside the planner's batched rollouts), after each physics step
 
 - the smallest distance between the hand housing's collision geometry and every object the hand
   does not hold, and
-- every finger contact (above the rule's force or penetration threshold) with an object that is
-  not between the fingers (the twin's grasp zone: about to be grasped, held or being released),
+- every finger contact (above the rule's force or penetration threshold) with an object, judged
+  at the end against the plan's grasp windows (:func:`franka_icem.contact_rules.grasp_windows`,
+  the rule the FR3 replay applies),
 
 so that such a plan is no twin success. Pushing tasks are exempt, as on the FR3: their closed hand
 is the pushing tool.
@@ -19,6 +20,7 @@ is the pushing tool.
 
 from __future__ import annotations
 
+from collections.abc import Sequence
 from dataclasses import dataclass
 from typing import Any
 
@@ -45,7 +47,7 @@ class ContactRecord:
             ``inf`` when exempt or nothing came within 5 cm.
         step: control step (0-based) where it happened, or -1.
         object_index: the object, or -1.
-        finger_contacts: physics steps with a finger on an object outside the grasp zone.
+        finger_contacts: physics steps with a finger on an object outside its grasp windows.
         finger_step: control step of the first of them, or -1.
         finger_object: its object, or -1.
         finger_force: [N] its largest normal force.
@@ -125,13 +127,11 @@ class ContactMonitor:
         self.distance = float("inf")
         self.step = -1
         self.object_index = -1
-        self.finger_contacts = 0
-        self.finger_step = -1
-        self.finger_object = -1
-        self.finger_force = 0.0
+        self.finger_touches: list[tuple[int, int, float]] = []
+        """(control step, object, largest normal force [N]) of every physics step with a finger
+        on an object."""
 
-    def update(self, data: mujoco.MjData, step: int, held: NDArray[np.bool_] | None = None,
-               grasp_zone: NDArray[np.bool_] | None = None) -> float:
+    def update(self, data: mujoco.MjData, step: int, held: NDArray[np.bool_] | None = None) -> float:
         """Measure the state in ``data`` (its geometry is recomputed from ``qpos``; its contacts
         are those of the last physics step) at control step ``step``.
 
@@ -139,8 +139,6 @@ class ContactMonitor:
             data: the twin's data after a physics step.
             step: the control step, for the record.
             held: (n_objects,) objects the closed hand holds: the housing clearance skips them.
-            grasp_zone: (n_objects,) objects between the fingers, which they may touch (default:
-                ``held``).
 
         Returns:
             The smallest housing distance of this state [m].
@@ -159,12 +157,12 @@ class ContactMonitor:
                         best, which = float(d), k
         if best < self.distance:
             self.distance, self.step, self.object_index = best, step, which
-        self._finger_contacts(data, step, held if grasp_zone is None else grasp_zone)
+        self._finger_contacts(data, step)
         return best
 
-    def _finger_contacts(self, data: mujoco.MjData, step: int, zone: NDArray[np.bool_] | None) -> None:
-        """Count a finger on an object outside ``zone`` (n_objects,) in this physics step."""
-        worst, which = 0.0, -1
+    def _finger_contacts(self, data: mujoco.MjData, step: int) -> None:
+        """Record this physics step's finger-object contacts above the rule's thresholds."""
+        touched: dict[int, float] = {}
         for i in range(data.ncon):
             con = data.contact[i]
             g1, g2 = int(con.geom1), int(con.geom2)
@@ -174,23 +172,24 @@ class ContactMonitor:
                 k = int(self._geom_object[g1])
             else:
                 continue
-            if zone is not None and zone[k]:
-                continue
             mujoco.mj_contactForce(self.model, data, i, self._force)
             force = abs(float(self._force[0]))
             if force > MIN_CONTACT_FORCE or -float(con.dist) > MIN_PENETRATION:
-                if force >= worst:
-                    worst, which = force, k
-        if which < 0:
-            return
-        if self.finger_contacts == 0:
-            self.finger_step, self.finger_object = step, which
-        self.finger_contacts += 1
-        self.finger_force = max(self.finger_force, worst)
+                touched[k] = max(touched.get(k, 0.0), force)
+        for k, force in touched.items():
+            self.finger_touches.append((step, k, force))
 
-    def record(self) -> ContactRecord:
-        """What was measured so far."""
+    def record(self, windows: Sequence[tuple[int, int, int]] | None = None) -> ContactRecord:
+        """What was measured so far, judged with the plan's grasp windows.
+
+        Args:
+            windows: ``(object, first step, last step)`` where the fingers may touch that object
+                (:func:`franka_icem.contact_rules.grasp_windows`); None: nowhere.
+        """
+        windows = list(windows or ())
+        outside = [(s, k, f) for s, k, f in self.finger_touches
+                   if not any(k == w_obj and lo <= s <= hi for w_obj, lo, hi in windows)]
+        first = outside[0] if outside else (-1, -1, 0.0)
         return ContactRecord(distance=self.distance, step=self.step, object_index=self.object_index,
-                             finger_contacts=self.finger_contacts, finger_step=self.finger_step,
-                             finger_object=self.finger_object, finger_force=self.finger_force,
-                             exempt=self.exempt)
+                             finger_contacts=len(outside), finger_step=first[0], finger_object=first[1],
+                             finger_force=max((f for _, _, f in outside), default=0.0), exempt=self.exempt)

@@ -1,0 +1,94 @@
+"""The shared contact and clearance rules, seen from the twin (ContactMonitor) and the plan."""
+
+from __future__ import annotations
+
+import mujoco
+import numpy as np
+import pytest
+
+from franka_icem.contact_rules import CLEARANCE, MIN_CONTACT_FORCE, PUSHING_TASKS, SETTLE_TIME
+from franka_icem.ik.config import IKConfig
+from franka_icem.replay.config import ReplayConfig
+from franka_icem.twin.config import default_twin
+from franka_icem.twin.contact_monitor import ContactMonitor
+from franka_icem.twin.env import TwinEnv
+from franka_icem.validation.config import ValidationConfig
+
+
+def test_one_definition_everywhere() -> None:
+    """The validator, the IK and the FR3 replay read their defaults from the one module."""
+    assert ValidationConfig().obstacle_clearance == CLEARANCE == IKConfig().collision_margin
+    rc = ReplayConfig()
+    assert rc.pushing_tasks == PUSHING_TASKS and rc.min_contact_force == MIN_CONTACT_FORCE
+    assert rc.settle_time == SETTLE_TIME
+
+
+def _place_hand(env: TwinEnv, tcp: np.ndarray) -> None:
+    d = env.data
+    d.qpos[env.slide_qpos_idx] = tcp
+    d.act[env.slide_act_idx] = tcp
+    d.qvel[:] = 0.0
+    mujoco.mj_forward(env.model, d)
+
+
+def test_housing_inside_the_clearance_of_a_block_fails_the_rule() -> None:
+    env = TwinEnv(default_twin("stack"))
+    ep = env.reset(0)
+    mon = ContactMonitor(env.model, "stack", 2)
+    assert mon.update(env.data, 0) == np.inf  # nothing near at the start
+    block = ep.object_start[0, :3]
+    _place_hand(env, block + np.array([0.0, 0.0, 0.03]))  # fingers around it, housing 41 mm above
+    assert 0.03 < mon.update(env.data, 1) < 0.05 and mon.record().passed
+    _place_hand(env, block + np.array([0.0, 0.0, -0.008]))  # housing 3.4 mm above the block's top
+    d = mon.update(env.data, 2)
+    assert 0.0 < d < CLEARANCE
+    rec = mon.record()
+    assert not rec.passed and rec.step == 2 and rec.object_index == 0
+    assert "below the 5 mm clearance" in rec.describe()
+    # a held object is not an obstacle of the hand that holds it
+    held = ContactMonitor(env.model, "stack", 2)
+    held.update(env.data, 2, held=np.array([True, False]))
+    assert held.record().passed
+
+
+def test_a_finger_pushing_a_block_outside_a_grasp_fails_the_rule() -> None:
+    """A finger driven into a block's side (the block not between the fingers) is unplanned
+    contact, as on the FR3; in a pushing task it is the task."""
+    cfg = default_twin("stack")
+    env = TwinEnv(cfg)
+    ep = env.reset(0)
+    block = ep.object_start[0, :3]
+    # beside the block along y, a finger facing it, then drive into it
+    _place_hand(env, block + np.array([0.0, -0.075, 0.0]))
+    mon = ContactMonitor(env.model, "stack", 2)
+    for k in range(15):
+        env.step(np.array([0.0, 0.5, 0.0, 1.0]), after_substep=lambda data, k=k: mon.update(data, k))
+    rec = mon.record()  # no hand call, so no grasp window
+    assert rec.finger_contacts > 0 and rec.finger_object == 0 and not rec.passed
+    assert "a finger touched object0 outside a grasp" in rec.describe()
+    first = rec.finger_step
+    # inside a window of that object (it is grasped later) the same touches are allowed
+    assert mon.record([(0, 0, 20)]).passed
+    assert not mon.record([(1, 0, 20)]).passed  # a window of another object does not help
+    assert mon.record([(0, 0, first - 1)]).finger_step == first
+
+
+def test_grasp_windows_follow_the_replay_rule() -> None:
+    """From the end of the previous window to the next hand call after the opening."""
+    from franka_icem.contact_rules import HandEvent, grasp_windows
+
+    events = [HandEvent(10, closes=True, opens=False, target=0), HandEvent(30, closes=False, opens=True),
+              HandEvent(50, closes=True, opens=False, target=1), HandEvent(70, closes=False, opens=True)]
+    assert grasp_windows(events, 90) == [(0, 0, 50), (1, 50, 90)]
+    # a close on nothing opens no window; a close before any opening ends the window there
+    assert grasp_windows([HandEvent(5, True, False, None)], 20) == []
+    two = [HandEvent(5, True, False, 0), HandEvent(9, True, False, 1)]
+    assert grasp_windows(two, 20) == [(0, 0, 9), (1, 9, 20)]
+
+
+@pytest.mark.parametrize("task", PUSHING_TASKS)
+def test_pushing_tasks_are_exempt(task: str) -> None:
+    env = TwinEnv(default_twin(task))
+    env.reset(0)
+    mon = ContactMonitor(env.model, task, 1)
+    assert mon.update(env.data, 0) == np.inf and mon.record().passed and mon.record().exempt
