@@ -364,7 +364,12 @@ def plan_task(
                      settle_steps=req.settle_steps, hold_while_settling=(3,))
     wall = time.perf_counter() - t0
     # the FR3 stops after the trajectory and is judged 0.5 s later: the twin does the same
-    last_gripper = float(result.actions[-1, 3]) if result.steps else 1.0
+    # hold the hand as the twin last applied it (a requested open that the blocking hand or the
+    # grasp rule kept from the fingers must not open them now)
+    if env.gripper_blocking or env.gripper_closed:
+        last_gripper = system.applied[-1] if system.applied else env.gripper_command
+    else:
+        last_gripper = float(result.actions[-1, 3]) if result.steps else 1.0
     tail = system.come_to_rest(last_gripper, req.rest_time) if req.rest_time > 0.0 else np.zeros((0, 4))
     actions = np.concatenate([result.actions, tail])
     task_success = system.is_success() if req.rest_time > 0.0 else result.success

@@ -52,3 +52,23 @@ def test_doing_nothing_never_succeeds(name: str) -> None:
     for seed in SEEDS:
         _, ever = run_episode(env, seed, scripted=False)
         assert not ever, f"{name}, seed {seed}: success without doing anything"
+
+
+@pytest.mark.slow
+@pytest.mark.parametrize("name", ["shelf1", "shelf2"])
+def test_every_sampled_shelf_goal_is_reachable_with_the_clearance(name: str) -> None:
+    """Reachable goals: over 30 episodes the scripted policy places every block on the goal the
+    sampler drew, with the twin's hand clearance around the boards (the hand cannot get closer
+    than 9 mm to them), so a planner that misses a goal misses it for its own reasons."""
+    env = TwinEnv(default_twin(name))
+    missed = []
+    for seed in range(30):
+        episode = env.reset(seed)
+        policy = scripted_policy(name, env.cfg, episode)
+        for _ in range(400):
+            env.step(policy(env.state()))
+            if env.success():
+                break
+        else:
+            missed.append(seed)
+    assert missed == []
