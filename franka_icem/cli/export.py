@@ -43,6 +43,13 @@ def export(
     twin: Annotated[Path | None, typer.Option(
         help="Twin config whose table, shelf and objects are the obstacles (default: a table at z = 0)."
     )] = None,
+    timing: Annotated[str, typer.Option(
+        help="Arm timing when converting a plan: plan (default: the twin's own timing, slowed only "
+             "where an FR3 limit requires it, so pushes and slides happen at the twin's speed) or "
+             "optimal (the path alone, as fast as half the FR3 limits allow).")] = "plan",
+    plan_speed: Annotated[float, typer.Option(
+        help="With --timing plan: largest fraction (0, 1] of the twin's speed (0.5: half speed, e.g. "
+             "for a first run on hardware; dynamic tasks then miss).")] = 1.0,
     margin: MarginOption = 0.9,
     position_padding: PositionPaddingOption = 0.02,
     torque_margin: TorqueMarginOption = None,
@@ -54,6 +61,7 @@ def export(
 ) -> None:
     """Validate and export a trajectory with a manifest; refuses one that fails validation."""
     from franka_icem.export.pipeline import export_from_file, export_from_plan
+    from franka_icem.timing.config import RetimeConfig
     from franka_icem.trajectory_io import FORMATS
     if fmt not in FORMATS:
         raise ConfigError(f"--format {fmt!r} is not a format; valid: {', '.join(FORMATS)}")
@@ -63,7 +71,8 @@ def export(
         if trajectory is not None:
             result = export_from_file(trajectory, fmt, out, cfg, force=force, plan_path=plan, twin=twin)
         else:
-            result = export_from_plan(plan, fmt, out, cfg, force=force, twin=twin)
+            result = export_from_plan(plan, fmt, out, cfg, force=force, twin=twin,
+                                      retime_config=RetimeConfig(timing=timing, plan_speed=plan_speed))
     except ValidationFailed as exc:
         if isinstance(exc.report, ValidationReport):
             print_report(exc.report)

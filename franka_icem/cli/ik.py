@@ -125,8 +125,15 @@ def retime(
     output: Annotated[Path | None, typer.Option(
         "-o", "--output", help="Trajectory file to write (default: PATH's name with .traj.json)."
     )] = None,
-    speed_scale: float = typer.Option(0.5, help="Fraction (0, 1] of the velocity limits to plan with."),
-    accel_scale: float = typer.Option(0.5, help="Fraction (0, 1] of the acceleration limits to plan with."),
+    timing: str = typer.Option(
+        "plan", help="plan: the plan's own timing where the limits allow (a path made from a plan); "
+                     "optimal: the path alone, as fast as --speed-scale / --accel-scale allow."),
+    plan_speed: float = typer.Option(
+        1.0, help="With --timing plan: largest fraction (0, 1] of the plan's speed."),
+    speed_scale: float = typer.Option(
+        0.5, help="With --timing optimal: fraction (0, 1] of the velocity limits to plan with."),
+    accel_scale: float = typer.Option(
+        0.5, help="With --timing optimal: fraction (0, 1] of the acceleration limits to plan with."),
     jerk_scale: float = typer.Option(0.5, help="Fraction (0, 1] of the jerk limit enforced at 1 kHz."),
     margin: float = typer.Option(
         0.9, help="Safety factor (0, 1] of the envelope every sample must hold (FR3 limits x margin)."
@@ -139,18 +146,19 @@ def retime(
     from franka_icem.timing import retime as retime_path
 
     path = load_joint_path(path_file)
-    config = RetimeConfig(speed_scale=speed_scale, accel_scale=accel_scale, jerk_scale=jerk_scale,
-                          margin=margin)
+    config = RetimeConfig(timing=timing, plan_speed=plan_speed, speed_scale=speed_scale,
+                          accel_scale=accel_scale, jerk_scale=jerk_scale, margin=margin)
     traj = retime_path(path, config)
     out = output or path_file.with_name(_stem(path_file) + ".traj.json")
     save_trajectory_json(traj, out)
     check = check_trajectory(traj, config.envelope())
     table = Table(title="trajectory (1 kHz)")
-    for col in ("segment", "kind", "samples", "duration (s)", "attempts"):
+    for col in ("segment", "kind", "timing", "samples", "duration (s)", "x plan", "attempts"):
         table.add_column(col)
     for seg in traj.metadata["retime"]["segments"]:
-        table.add_row(str(seg["index"]), seg["kind"], str(seg["num_samples"]), f"{seg['duration']:.3f}",
-                      str(seg["attempts"]))
+        scale = seg.get("time_scale")
+        table.add_row(str(seg["index"]), seg["kind"], str(seg.get("timing", "")), str(seg["num_samples"]),
+                      f"{seg['duration']:.3f}", "" if scale is None else f"{scale:.2f}", str(seg["attempts"]))
     console.print(table)
     peak = check.peak_ratio
     console.print(

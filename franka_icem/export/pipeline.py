@@ -11,6 +11,7 @@ from franka_icem.cartesian_plan import CartesianPlan, load_plan
 from franka_icem.errors import ConfigError, FrankaIcemError
 from franka_icem.joint_trajectory import JointTrajectory
 from franka_icem.paths import trajectories_dir
+from franka_icem.timing.config import RetimeConfig
 from franka_icem.trajectory_io import default_suffix, read_trajectory
 from franka_icem.validation import Box, ValidationConfig, validate_trajectory
 
@@ -76,15 +77,18 @@ def _ik_obstacles(boxes: Sequence[Box]) -> tuple[Any, ...]:
 
 
 def trajectory_from_plan(
-    plan: CartesianPlan, start_q: Any = None, obstacles: Sequence[Box] | None = None
+    plan: CartesianPlan, start_q: Any = None, obstacles: Sequence[Box] | None = None,
+    retime_config: RetimeConfig | None = None,
 ) -> tuple[JointTrajectory, dict[str, Any]]:
     """IK (:func:`franka_icem.ik.plan_to_path.plan_to_joint_path`) then time parameterisation
-    (:func:`franka_icem.timing.retime.retime`) of a plan, with their default settings.
+    (:func:`franka_icem.timing.retime.retime`) of a plan.
 
     Args:
         plan: the plan.
         start_q: (7,) [rad] the robot's configuration (default: the IK's, the ready pose).
         obstacles: scene boxes; tables and shelves are passed to the IK (default: its table).
+        retime_config: time parameterisation settings (default ``RetimeConfig()``: the plan's
+            own timing, slowed only where a limit binds).
 
     Returns:
         (trajectory, provenance for the manifest).
@@ -104,7 +108,7 @@ def trajectory_from_plan(
         ) from exc
     ik_obstacles = None if obstacles is None else _ik_obstacles(obstacles)
     path = plan_to_joint_path(plan, start_q=start_q, obstacles=ik_obstacles)
-    traj = retime(path)
+    traj = retime(path, retime_config)
     return traj, {"ik": dict(path.metadata), "retime": dict(traj.metadata)}
 
 
@@ -129,6 +133,7 @@ def export_from_plan(
     force: bool = False,
     obstacles: Sequence[Box] | None = None,
     twin: str | Path | None = None,
+    retime_config: RetimeConfig | None = None,
 ) -> ExportResult:
     """Plan file -> IK -> retiming -> validation (with the plan checks) -> export.
 
@@ -142,6 +147,7 @@ def export_from_plan(
         twin: a twin config file to take the scene from instead (objects placed from the plan's
             episode metadata). Without ``obstacles`` and ``twin``, the scene recorded in the
             plan's metadata is used when there is one, else a table top at z = 0.
+        retime_config: time parameterisation settings (default: the plan's own timing).
 
     Raises:
         ValidationFailed: when validation fails and ``force`` is False.
@@ -150,7 +156,8 @@ def export_from_plan(
     plan = load_plan(path)
     cfg = config or ValidationConfig()
     boxes = _scene(twin, obstacles, plan)
-    traj, provenance = trajectory_from_plan(plan, start_q=cfg.start_q, obstacles=boxes)
+    traj, provenance = trajectory_from_plan(plan, start_q=cfg.start_q, obstacles=boxes,
+                                            retime_config=retime_config)
     report = validate_trajectory(traj, cfg, plan=plan, obstacles=boxes)
     target = Path(out) if out is not None else default_output(path, fmt)
     return export_trajectory(traj, fmt, target, report, force=force, source_plan=path,
