@@ -36,7 +36,7 @@ from franka_icem.planners import (
 from franka_icem.planners.transfer import workspace_hash
 from franka_icem.tasks import TASK_NAMES, Episode, Task, get_task
 from franka_icem.twin.config import TwinConfig, default_twin, load_twin
-from franka_icem.twin.contact_monitor import ContactMonitor
+from franka_icem.twin.contact_monitor import ContactMonitor, ContactRecord
 from franka_icem.twin.env import TwinEnv
 from franka_icem.versions import software_versions
 
@@ -45,6 +45,7 @@ __all__ = [
     "PlanResult",
     "TaskDefaults",
     "TaskPlanConfig",
+    "TwinRun",
     "make_twin_problem",
     "plan_task",
     "twin_workspace",
@@ -235,8 +236,15 @@ _MAX_STOP_STEPS = 25
 """Control steps (1 s) the twin may take to bring a moving TCP to rest after the plan."""
 
 
-class _TwinSystem:
-    """The twin's own MjData as the MPC system; records the executed TCP path."""
+class TwinRun:
+    """The twin's own MjData as the MPC system: records the executed plan and applies the shared
+    contact rules to it (:mod:`franka_icem.contact_rules`).
+
+    Args:
+        env: the twin, reset to ``episode``.
+        task: the task.
+        episode: the episode being planned.
+    """
 
     def __init__(self, env: TwinEnv, task: Task, episode: Episode) -> None:
         self.env, self.task, self.episode = env, task, episode
@@ -252,9 +260,11 @@ class _TwinSystem:
         return np.concatenate([s.objects_pos, s.objects_quat], axis=-1).reshape(-1, 7)
 
     def get_state(self) -> Array:
+        """The twin's full integration state."""
         return self.env.get_state()
 
     def step(self, action: Array) -> None:
+        """Step the twin one control step, measuring every physics step."""
         step = len(self.applied)
         env = self.env
 
@@ -275,7 +285,13 @@ class _TwinSystem:
         self.objects.append(self._objects())
 
     def is_success(self) -> bool:
+        """The task's success test on the current state."""
         return bool(self.task.success(self.env.state(), self.episode))
+
+    def verdict(self) -> ContactRecord:
+        """The contact rules over everything stepped so far: the hand housing's clearance and the
+        finger contacts, judged against the grasp windows of the run's hand calls."""
+        return self.contacts.record(grasp_windows(self.hand_events, len(self.applied)))
 
     def come_to_rest(self, gripper: float, rest_time: float) -> Array:
         """Hold still after the last planned step, as the FR3 does after the trajectory.
@@ -356,7 +372,7 @@ def plan_task(
         seed=req.seed if req.planner_seed is None else req.planner_seed,
         library=library, episode_length=max_steps
     )
-    system = _TwinSystem(env, task, episode)
+    system = TwinRun(env, task, episode)
     recorder = TransferRecorder() if req.record_transfer else None
     log.info("planning %s with %s (%s reward), seed %d", req.task, req.planner, req.reward, req.seed)
     t0 = time.perf_counter()
@@ -376,7 +392,7 @@ def plan_task(
     # the shared rules (franka_icem.contact_rules): a plan whose hand housing came within the
     # clearance of an object it does not hold, or whose finger touched an object outside a grasp,
     # fails on the FR3, so it is no twin success either
-    contacts = system.contacts.record(grasp_windows(system.hand_events, len(system.applied)))
+    contacts = system.verdict()
     success = task_success and contacts.passed
     if task_success and not contacts.passed:
         log.info("task solved, but %s: no twin success", contacts.describe())

@@ -92,3 +92,31 @@ def test_pushing_tasks_are_exempt(task: str) -> None:
     env.reset(0)
     mon = ContactMonitor(env.model, task, 1)
     assert mon.update(env.data, 0) == np.inf and mon.record().passed and mon.record().exempt
+
+
+@pytest.mark.slow
+def test_a_twin_plan_with_a_housing_contact_is_not_a_twin_success() -> None:
+    """The scripted stack, and then a careless last move: the open hand goes down over the tower
+    until its housing presses on the top block (13 mm below that block's centre). The task's own
+    success test still holds, but the FR3 judge fails such contact, so the twin's verdict does
+    too. Stopped before that move, the same run passes."""
+    from franka_icem.plan_task import TwinRun
+    from franka_icem.tasks import get_task
+    from franka_icem.tasks.scripted import OPEN, PickPlacePolicy
+
+    env = TwinEnv(default_twin("stack"))
+    episode = env.reset(0)
+    twin = TwinRun(env, get_task("stack"), episode)
+    policy = PickPlacePolicy(env.cfg, episode)
+    for _ in range(400):
+        twin.step(policy(env.state()))
+        if twin.is_success() and policy.index >= episode.n_objects:
+            break
+    assert twin.is_success() and twin.verdict().passed, twin.verdict().describe()
+    top = env.state().objects_pos[1]
+    for _ in range(50):
+        twin.step(policy.move(env.tcp, top - np.array([0.0, 0.0, 0.013]), OPEN))
+    twin.come_to_rest(OPEN, 0.5)
+    assert twin.is_success()  # the task's own test is fooled
+    verdict = twin.verdict()
+    assert not verdict.passed and verdict.distance < 0.0 and verdict.object_index == 1, verdict.describe()

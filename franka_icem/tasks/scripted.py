@@ -226,9 +226,13 @@ class PickPlacePolicy(ScriptedPolicy):
     tolerance = 0.006
     """TCP position error [m] at which a motion phase ends."""
 
-    def __init__(self, cfg: TwinConfig, episode: Episode, release_at_goal: bool = True) -> None:
+    def __init__(self, cfg: TwinConfig, episode: Episode, release_at_goal: bool = True,
+                 grasp_depth: float | None = None) -> None:
         super().__init__(cfg, episode)
         self.release_at_goal = release_at_goal
+        self.grasp_depth = grasp_depth
+        """[m] grasp this far below the object's centre (None: the default, at about its centre);
+        tests use it to make a careless grasp."""
         self.index = 0
         self.phase = _Phase("over_object")
         obstacles = [cfg.table.top_z]
@@ -249,6 +253,8 @@ class PickPlacePolicy(ScriptedPolicy):
         goal = self.episode.goals[self.index]
         half_h = 0.5 * self.episode.object_size[self.index, 2]
         grasp_z = obj[2] + min(0.0, 0.5 * half_h - 0.01)  # a little below the centre
+        if self.grasp_depth is not None:
+            grasp_z = obj[2] - self.grasp_depth
         p = self.phase
         p.steps += 1
         if p.name == "over_object":  # keep the height (never lower than just over the object)
