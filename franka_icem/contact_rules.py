@@ -69,11 +69,13 @@ class HandEvent:
 def grasp_windows(events: Sequence[HandEvent], end: int) -> list[tuple[int, int, int]]:
     """Where the fingers may touch which object: the rule's grasp windows.
 
-    A closing call on object k opens a window from the end of the previous window (the start for
-    the first) to the end of the retreat after the next opening call, i.e. the next hand call after
-    it (``end`` when there is none); a closing call before any opening ends it there. So the
-    fingers may touch the object they go on to grasp on their way to it, and the one they let go
-    until they have retreated from it.
+    A closing call on object k opens a window from the start of the approach to it (the hand call
+    before it; the start for the first) or the end of the previous window, whichever is earlier,
+    to the end of the retreat after the next opening call, i.e. the next hand call after it
+    (``end`` when there is none); a closing call before any opening ends it there. So the fingers
+    may touch the object they go on to grasp on their way to it, and the one they let go until
+    they have retreated from it (the FR3 replay's rule, ``replay.replayer._grasp_windows``, in
+    rows of the trajectory).
 
     Args:
         events: the hand calls in order of ``index``.
@@ -95,6 +97,7 @@ def grasp_windows(events: Sequence[HandEvent], end: int) -> list[tuple[int, int,
             if events[j].closes:
                 stop = events[j].index
                 break
-        windows.append((ev.target, min(previous_end, ev.index), stop))
+        approach = events[i - 1].index if i > 0 else 0
+        windows.append((ev.target, min(previous_end, approach), stop))
         previous_end = stop
     return windows

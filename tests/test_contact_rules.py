@@ -74,16 +74,17 @@ def test_a_finger_pushing_a_block_outside_a_grasp_fails_the_rule() -> None:
 
 
 def test_grasp_windows_follow_the_replay_rule() -> None:
-    """From the end of the previous window to the next hand call after the opening."""
+    """From the approach (the previous hand call) to the next hand call after the opening."""
     from franka_icem.contact_rules import HandEvent, grasp_windows
 
     events = [HandEvent(10, closes=True, opens=False, target=0), HandEvent(30, closes=False, opens=True),
               HandEvent(50, closes=True, opens=False, target=1), HandEvent(70, closes=False, opens=True)]
-    assert grasp_windows(events, 90) == [(0, 0, 50), (1, 50, 90)]
+    # the second window starts with the approach after the first opening (the replay's rule)
+    assert grasp_windows(events, 90) == [(0, 0, 50), (1, 30, 90)]
     # a close on nothing opens no window; a close before any opening ends the window there
     assert grasp_windows([HandEvent(5, True, False, None)], 20) == []
     two = [HandEvent(5, True, False, 0), HandEvent(9, True, False, 1)]
-    assert grasp_windows(two, 20) == [(0, 0, 9), (1, 9, 20)]
+    assert grasp_windows(two, 20) == [(0, 0, 9), (1, 5, 20)]
 
 
 @pytest.mark.parametrize("task", PUSHING_TASKS)
