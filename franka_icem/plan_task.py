@@ -230,8 +230,6 @@ def make_twin_problem(env: TwinEnv, task: Task, episode: Episode, reward: str) -
     )
 
 
-_OPEN_SLACK = 0.004
-"""[m] a hand this much narrower than fully open holds what lies between its fingers."""
 _MAX_STOP_STEPS = 25
 """Control steps (1 s) the twin may take to bring a moving TCP to rest after the plan."""
 
@@ -268,9 +266,8 @@ class TwinRun:
         step = len(self.applied)
         env = self.env
 
-        def measure(data: Any) -> None:  # a closed hand around an object holds it
-            closed = float(data.qpos[env.finger_qpos_idx].sum()) < env.max_width - _OPEN_SLACK
-            self.contacts.update(data, step, held=env.objects_between_fingers(data.qpos) & closed)
+        def measure(data: Any) -> None:
+            self.contacts.update(data, step, held=env.objects_held(data.qpos))
 
         command = self.env.gripper_command
         env.step(action, after_substep=measure)

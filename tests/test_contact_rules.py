@@ -96,16 +96,23 @@ def test_pushing_tasks_are_exempt(task: str) -> None:
 
 
 @pytest.mark.slow
-def test_a_twin_plan_with_a_housing_contact_is_not_a_twin_success() -> None:
+@pytest.mark.parametrize("brake", [False, True])
+def test_a_twin_plan_with_a_housing_contact_is_not_a_twin_success(brake: bool) -> None:
     """The scripted stack, and then a careless last move: the open hand goes down over the tower
-    until its housing presses on the top block (13 mm below that block's centre). The task's own
-    success test still holds, but the FR3 judge fails such contact, so the twin's verdict does
-    too. Stopped before that move, the same run passes."""
+    as if to press on the top block (13 mm below its centre). Without the twin's housing brake
+    (``housing_clearance = 0``) the housing presses on the block; the task's own success test
+    still holds, but the FR3 judge fails such contact, so the twin's verdict does too. With the
+    brake (the default) the same move stops the housing above its 5 mm clearance."""
+    import dataclasses
+
     from franka_icem.plan_task import TwinRun
     from franka_icem.tasks import get_task
     from franka_icem.tasks.scripted import OPEN, PickPlacePolicy
 
-    env = TwinEnv(default_twin("stack"))
+    cfg = default_twin("stack")
+    if not brake:
+        cfg = dataclasses.replace(cfg, physics=dataclasses.replace(cfg.physics, housing_clearance=0.0))
+    env = TwinEnv(cfg)
     episode = env.reset(0)
     twin = TwinRun(env, get_task("stack"), episode)
     policy = PickPlacePolicy(env.cfg, episode)
@@ -118,6 +125,9 @@ def test_a_twin_plan_with_a_housing_contact_is_not_a_twin_success() -> None:
     for _ in range(50):
         twin.step(policy.move(env.tcp, top - np.array([0.0, 0.0, 0.013]), OPEN))
     twin.come_to_rest(OPEN, 0.5)
-    assert twin.is_success()  # the task's own test is fooled
+    assert twin.is_success()  # the task's own test is fooled either way
     verdict = twin.verdict()
-    assert not verdict.passed and verdict.distance < 0.0 and verdict.object_index == 1, verdict.describe()
+    if brake:
+        assert verdict.passed and verdict.distance > CLEARANCE, verdict.describe()
+    else:
+        assert not verdict.passed and verdict.distance < 0.0 and verdict.object_index == 1, verdict.describe()

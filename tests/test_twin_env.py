@@ -337,3 +337,31 @@ def test_no_hand_call_grasps_nothing() -> None:
     plan = record([np.array([0.0, 0.0, 0.0, -1.0])] * 10)
     events = gripper_events(plan, GripperConfig())[1]
     assert len(events) == 1 and events[0].close and events[0].action.kind == "grasp"
+
+
+def test_the_housing_keeps_its_clearance_from_free_objects(env: TwinEnv) -> None:
+    """Driven straight down onto a block with open fingers (as a careless grasp or a press on
+    the tower would), the commanded velocity stops the hand housing 6 mm above it; the contact
+    rule's 5 mm holds with a millimetre to spare."""
+    from franka_icem.twin.contact_monitor import ContactMonitor
+
+    ep = env.reset(0)
+    d = env.data
+    block = ep.object_start[0, :3]
+    start = block + np.array([0.0, 0.0, 0.06])
+    d.qpos[env.slide_qpos_idx] = start
+    d.act[env.slide_act_idx] = start
+    mujoco.mj_forward(env.model, d)
+    mon = ContactMonitor(env.model, "stack", 2)
+    for k in range(40):
+        env.step(np.array([0.0, 0.0, -1.0, 1.0]), after_substep=lambda data, k=k: mon.update(data, k))
+    rec = mon.record()
+    assert 0.005 < rec.distance < 0.0075, rec.describe()
+    # a held block is no obstacle of its own hand: the cap leaves it alone
+    q = d.qpos.copy()
+    q[env.finger_qpos_idx] = 0.02
+    assert env.objects_held(q)[0]
+    v = np.array([0.0, 0.0, -0.5])
+    assert env.housing_brake(q, v)[2] == -0.5
+    q[env.finger_qpos_idx] = 0.04  # open: the block is free, and the housing is at its clearance
+    assert env.housing_brake(q, v)[2] > -0.1

@@ -143,6 +143,13 @@ class PhysicsConfig:
         grasp_needs_object: a close command reaches the fingers only while an object lies
             between them (``binary`` mode with objects): the plan never makes a hand call that
             grasps nothing, so its trajectory has none.
+        housing_clearance: [m] with ``tcp_limits``, the commanded velocity never brings the hand
+            housing (its collision box) closer than this to an object the hand does not hold:
+            towards an object, along an axis where the two boxes overlap in the other two, the
+            speed is capped so the TCP can still stop within the gap beyond this clearance. It keeps
+            the FR3's 5 mm (``franka_icem.contact_rules.CLEARANCE``) with 3 mm to spare (the
+            servo overshoots a braking command by about 1 mm), as
+            ``hand_clearance`` does for the shelf. 0 switches it off.
     """
 
     timestep: float = 0.002
@@ -167,6 +174,7 @@ class PhysicsConfig:
     tcp_max_speed: Vec3 = DEFAULT_TCP_MAX_SPEED
     tcp_max_accel: Vec3 = DEFAULT_TCP_MAX_ACCEL
     grasp_needs_object: bool = True
+    housing_clearance: float = 0.008
 
     @property
     def control_dt(self) -> float:
@@ -622,6 +630,7 @@ def _read_physics(t: _Table | None) -> PhysicsConfig:
         tcp_max_accel=_v3(t.vector("tcp_max_accel", 3, required=False, lo=0.0, hi=9.0, lo_open=True,
                                    unit="m/s^2")) or DEFAULT_TCP_MAX_ACCEL,
         grasp_needs_object=t.boolean("grasp_needs_object", True),
+        housing_clearance=t.number("housing_clearance", 0.008, lo=0.0, hi=0.05, unit="m"),
     )
     t.finish()
     return cfg

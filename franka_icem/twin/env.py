@@ -31,6 +31,7 @@ import mujoco
 import numpy as np
 from numpy.typing import NDArray
 
+from franka_icem.contact_rules import PUSHING_TASKS
 from franka_icem.errors import ConfigError
 from franka_icem.gripper import HAND_MAX_WIDTH
 from franka_icem.tasks import Episode, StateBatch, Task, get_task
@@ -50,6 +51,10 @@ _PAD_HALF_X = 0.011
 """[m] half width along base x of the Franka Hand's finger pads (the hand pointing down)."""
 _PAD_HEIGHT = 0.025
 """[m] how far above the TCP the finger pads reach."""
+_OPEN_SLACK = 0.004
+"""[m] a hand this much narrower than fully open holds what lies between its fingers."""
+HOUSING_GEOM = "fr3_hand_collision0"
+"""The hand housing's collision box in our hand model."""
 
 
 def _half_extents(obj: ObjectConfig) -> tuple[float, float, float]:
@@ -127,12 +132,24 @@ class TwinEnv:
         self.slide_ctrl_idx = np.array([m.actuator(a).id for a in SLIDE_ACTUATORS])
         self.slide_act_idx = np.array([m.actuator_actadr[i] for i in self.slide_ctrl_idx])
         self._object_half = np.array([_half_extents(o) for o in cfg.objects]).reshape(n_obj, 3)
+        # pushing tasks may touch their objects with the whole hand (contact_rules)
+        braked = self.tcp_limits and n_obj > 0 and task.name not in PUSHING_TASKS
+        self.housing_clearance = cfg.physics.housing_clearance if braked else 0.0
+        ph = cfg.physics
+        self._stop_delay = ph.control_dt + 2.0 * ph.tcp_damping_ratio / ph.tcp_bandwidth
+        """[s] how long a commanded velocity goes on moving the TCP: the control step plus the
+        servo's lag behind its target."""
         self.gripper_ctrl_idx = int(m.actuator("fr3_gripper").id)
         self._goal_mocap = np.array(
             [m.body(f"{GOAL_PREFIX}{k}").mocapid[0] for k in range(max(1, task.n_goals))])
         self.episode: Episode | None = None
         self._state_size = mujoco.mj_stateSize(m, STATE_SPEC)
         mujoco.mj_forward(m, self.data)
+        # the hand housing's collision box: centre relative to the TCP and half extents, in the
+        # base frame (the hand points down with yaw 0 and never turns)
+        housing = m.geom(HOUSING_GEOM)
+        self._housing_offset = np.array(self.data.geom_xpos[housing.id]) - self.tcp
+        self._housing_half = np.abs(self.data.geom_xmat[housing.id].reshape(3, 3)) @ np.array(housing.size)
 
     # -- sizes ----------------------------------------------------------------------------------
     @property
@@ -319,6 +336,8 @@ class TwinEnv:
         if self.tcp_limits:
             v_prev = ctrl[..., self.slide_ctrl_idx]
             v = self.commanded_velocity(tcp, v_prev, np.where(hold[..., None], 0.0, step / self.control_dt))
+            if self.housing_clearance > 0.0:
+                v = self.housing_brake(qpos, v)
             out[..., self.slide_ctrl_idx] = v
             # the hand waits for the commanded velocity to reach zero too
             busy = busy | (hold & np.any(v != 0.0, axis=-1))
@@ -357,6 +376,53 @@ class TwinEnv:
         room_low = np.maximum(tcp - self.bounds_low, 0.0)
         return np.clip(v, -np.sqrt(2.0 * self.tcp_max_accel * room_low),
                        np.sqrt(2.0 * self.tcp_max_accel * room_high))
+
+    def housing_brake(self, qpos: Array, v: Array) -> Array:
+        """Cap a commanded TCP velocity so the hand housing keeps ``housing_clearance`` from every
+        object the hand does not hold (pure numpy, any leading shape).
+
+        Boxes are axis-aligned (the housing's collision box; each object's box in its start
+        orientation). Along an axis where the two boxes overlap (within the clearance) in the
+        other two axes, the speed towards the object is capped so that the TCP stops within the
+        gap ``d`` beyond the clearance: ``v T + v^2 / (2 a) <= d``, ``a`` the axis'
+        ``tcp_max_accel`` and ``T`` the control step plus the servo's lag. An object between the fingers of a closed hand is held and not capped against.
+
+        Args:
+            qpos: (..., nq).
+            v: (..., 3) [m/s] commanded TCP velocity.
+
+        Returns:
+            (..., 3) [m/s] the capped velocity.
+        """
+        qpos = np.asarray(qpos, dtype=np.float64)
+        tcp = qpos[..., self.slide_qpos_idx]
+        centre = tcp + self._housing_offset
+        rel = qpos[..., self.object_qpos_idx[:, :3]] - centre[..., None, :]  # (..., n, 3)
+        gap = np.abs(rel) - (self._housing_half + self._object_half)  # per-axis separation
+        c = self.housing_clearance
+        near = gap < c
+        held = self.objects_held(qpos)
+        out = np.array(v, dtype=np.float64, copy=True)
+        # the speed from which the TCP still stops short of the clearance: it travels on for the
+        # control step and the servo's lag (T) before braking at a_max: v T + v^2 / (2 a) <= d
+        a, lag = self.tcp_max_accel, self._stop_delay
+        room = -a * lag + np.sqrt((a * lag) ** 2 + 2.0 * a * np.maximum(gap - c, 0.0))  # (..., n, 3)
+        for i in range(3):
+            others = [j for j in range(3) if j != i]
+            facing = near[..., others[0]] & near[..., others[1]] & ~held  # (..., n)
+            towards = np.sign(rel[..., i])  # the object's side along i
+            cap = np.where(facing, room[..., i], np.inf)
+            # the largest speed allowed towards each side: the tightest object on that side
+            pos_cap = np.min(np.where(towards > 0, cap, np.inf), axis=-1)
+            neg_cap = np.min(np.where(towards < 0, cap, np.inf), axis=-1)
+            out[..., i] = np.clip(out[..., i], -neg_cap, pos_cap)
+        return out
+
+    def objects_held(self, qpos: Array) -> NDArray[np.bool_]:
+        """(..., n_objects) objects between the fingers of a hand that is not fully open."""
+        qpos = np.asarray(qpos, dtype=np.float64)
+        width = qpos[..., self.finger_qpos_idx[0]] + qpos[..., self.finger_qpos_idx[1]]
+        return self.objects_between_fingers(qpos) & (width < self.max_width - _OPEN_SLACK)[..., None]
 
     def object_between_fingers(self, qpos: Array) -> NDArray[np.bool_]:
         """Whether any object's centre lies between the fingers (:meth:`objects_between_fingers`)."""
