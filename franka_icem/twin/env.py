@@ -385,7 +385,8 @@ class TwinEnv:
         orientation). Along an axis where the two boxes overlap (within the clearance) in the
         other two axes, the speed towards the object is capped so that the TCP stops within the
         gap ``d`` beyond the clearance: ``v T + v^2 / (2 a) <= d``, ``a`` the axis'
-        ``tcp_max_accel`` and ``T`` the control step plus the servo's lag. An object between the fingers of a closed hand is held and not capped against.
+        ``tcp_max_accel`` and ``T`` the control step plus the servo's lag. An object between the
+        fingers of a closed hand is held and not capped against.
 
         Args:
             qpos: (..., nq).
