@@ -173,15 +173,13 @@ def load_plan(path: str | Path) -> CartesianPlan:
     """Read a plan written by :func:`save_plan`.
 
     Raises:
-        TrajectoryFormatError: if the file is missing, not JSON, or not a plan.
+        TrajectoryFormatError: if the file is missing, a directory, not UTF-8 JSON, or not a
+            plan.
     """
+    from franka_icem.io_utils import load_json_input
+
     path = Path(path)
-    if not path.is_file():
-        raise TrajectoryFormatError(f"plan file {str(path)!r} does not exist")
-    try:
-        data = json.loads(path.read_text())
-    except json.JSONDecodeError as exc:
-        raise TrajectoryFormatError(f"plan file {str(path)!r} is not valid JSON: {exc}") from exc
+    data = load_json_input(path, "plan file")
     if not isinstance(data, dict):
         raise TrajectoryFormatError(f"plan file {str(path)!r} does not hold a JSON object")
     return CartesianPlan.from_dict(data)

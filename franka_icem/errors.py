@@ -11,6 +11,7 @@ __all__ = [
     "FrankaIcemError",
     "IKError",
     "ModelError",
+    "OutputFileError",
     "PlanningError",
     "TimeParameterizationError",
     "TrajectoryFormatError",
@@ -44,6 +45,10 @@ class TimeParameterizationError(FrankaIcemError):
 
 class TrajectoryFormatError(FrankaIcemError, ValueError):
     """A trajectory or plan file is malformed."""
+
+
+class OutputFileError(FrankaIcemError, OSError):
+    """An output file cannot be written (a directory, read-only, or the write failed)."""
 
 
 class ValidationFailed(FrankaIcemError):

@@ -165,13 +165,10 @@ def load_joint_path(file: str | Path) -> JointPath:
     Raises:
         TrajectoryFormatError: if the file is missing, not JSON, or not a joint path.
     """
+    from franka_icem.io_utils import load_json_input
+
     file = Path(file)
-    if not file.is_file():
-        raise TrajectoryFormatError(f"joint path file {str(file)!r} does not exist")
-    try:
-        data = json.loads(file.read_text())
-    except json.JSONDecodeError as exc:
-        raise TrajectoryFormatError(f"joint path file {str(file)!r} is not valid JSON: {exc}") from exc
+    data = load_json_input(file, "joint path file")
     if not isinstance(data, dict):
         raise TrajectoryFormatError(f"joint path file {str(file)!r} does not hold a JSON object")
     return JointPath.from_dict(data)

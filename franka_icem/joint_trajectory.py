@@ -207,13 +207,10 @@ def load_trajectory_json(file: str | Path) -> JointTrajectory:
     Raises:
         TrajectoryFormatError: if the file is missing, not JSON, or not a trajectory.
     """
+    from franka_icem.io_utils import load_json_input
+
     file = Path(file)
-    if not file.is_file():
-        raise TrajectoryFormatError(f"trajectory file {str(file)!r} does not exist")
-    try:
-        data = json.loads(file.read_text())
-    except json.JSONDecodeError as exc:
-        raise TrajectoryFormatError(f"trajectory file {str(file)!r} is not valid JSON: {exc}") from exc
+    data = load_json_input(file, "trajectory file")
     if not isinstance(data, dict):
         raise TrajectoryFormatError(f"trajectory file {str(file)!r} does not hold a JSON object")
     return JointTrajectory.from_dict(data)

@@ -6,8 +6,9 @@ from pathlib import Path
 from typing import Annotated
 
 import typer
+from rich.markup import escape
 
-from franka_icem.cli._app import app, console, err_console, handle_errors
+from franka_icem.cli._app import app, console, err_console, handle_errors, print_error
 from franka_icem.cli._validation_options import (
     CartesianMarginOption,
     MarginOption,
@@ -67,13 +68,13 @@ def export(
     except ValidationFailed as exc:
         if isinstance(exc.report, ValidationReport):
             print_report(exc.report)
-        err_console.print(f"[bold red]not exported:[/] {exc}")
+        print_error(exc, "not exported")
         raise typer.Exit(code=1) from exc
     if not result.passed:
         print_report(result.report)
         err_console.print("[bold red]FORCED:[/] the trajectory fails validation; the manifest says so")
     for f in result.files:
-        console.print(f"wrote {f}")
-    console.print(f"wrote {result.manifest}")
+        console.print(f"wrote {escape(str(f))}")
+    console.print(f"wrote {escape(str(result.manifest))}")
     verdict = "[bold green]validated[/]" if result.passed else "[bold red]FAILED validation (forced)[/]"
     console.print(f"{verdict}: {result.report.num_samples} samples, {result.report.duration:.3f} s")

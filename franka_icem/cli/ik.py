@@ -3,12 +3,12 @@ JointTrajectory)."""
 
 from __future__ import annotations
 
-import json
 from pathlib import Path
 from typing import Annotated
 
 import numpy as np
 import typer
+from rich.markup import escape
 from rich.table import Table
 
 from franka_icem.cli._app import app, console, handle_errors
@@ -88,10 +88,9 @@ def ik(
     if no_obstacles:
         obstacles = ()
     elif obstacles_file is not None:
-        try:
-            items = json.loads(obstacles_file.read_text())
-        except (OSError, json.JSONDecodeError) as exc:
-            raise ConfigError(f"cannot read obstacles from {str(obstacles_file)!r}: {exc}") from exc
+        from franka_icem.io_utils import load_json_input
+
+        items = load_json_input(obstacles_file, "obstacles file", ConfigError)
         if not isinstance(items, list):
             raise ConfigError(f"{str(obstacles_file)!r} must hold a JSON list of boxes")
         obstacles = obstacles_from_dicts(items)
@@ -115,7 +114,7 @@ def ik(
         f"{tracking['max_orientation_error_deg']:.3f} deg (tolerance {tolerance_mm:g} mm / "
         f"{tolerance_deg:g} deg), IK {path.metadata['ik']['wall_time_s']:.2f} s"
     )
-    console.print(f"wrote {out}")
+    console.print(f"wrote {escape(str(out))}")
 
 
 @app.command()
@@ -159,4 +158,4 @@ def retime(
         f"{peak['jerk']:.2f} of the envelope (margin {margin:g}); check "
         f"{'passed' if check.passed else 'FAILED'}"
     )
-    console.print(f"wrote {out}")
+    console.print(f"wrote {escape(str(out))}")

@@ -6,6 +6,7 @@ from pathlib import Path
 from typing import Annotated
 
 import typer
+from rich.markup import escape
 from rich.table import Table
 
 from franka_icem.cli._app import app, console, handle_errors
@@ -31,7 +32,7 @@ def generate(
 
     out = output if output is not None else fr3_dir()
     for path in generate_model_files(out):
-        console.print(f"wrote {path}")
+        console.print(f"wrote {escape(str(path))}")
 
 
 @model_app.command("check")

@@ -77,7 +77,7 @@ def pipeline(
     out = out_dir or trajectories_dir()
     console.print(
         f"[bold]pipeline[/] {task} (seed {seed}): plan with [cyan]{request.planner}[/] "
-        f"({request.reward} reward) -> export {fmt} -> validate -> replay on the FR3"
+        f"({escape(str(request.reward))} reward) -> export {fmt} -> validate -> replay on the FR3"
     )
     with Progress(
         TextColumn("{task.description:8s}"),

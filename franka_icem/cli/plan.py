@@ -7,6 +7,7 @@ from pathlib import Path
 from typing import Annotated
 
 import typer
+from rich.markup import escape
 from rich.progress import BarColumn, Progress, TextColumn, TimeElapsedColumn
 
 from franka_icem.cartesian_plan import save_plan
@@ -78,7 +79,8 @@ def plan(
     )
     console.print(
         f"[bold]plan[/] {task} (seed {seed}) with [cyan]{request.planner}[/], reward "
-        f"{request.reward}" + (f", transfer from {request.transfer_from}" if request.transfer_from else "")
+        f"{escape(str(request.reward))}"
+        + (f", transfer from {escape(request.transfer_from)}" if request.transfer_from else "")
     )
     with Progress(
         TextColumn("step {task.completed:>4.0f}/{task.total:.0f}"),
@@ -102,7 +104,7 @@ def plan(
     verdict = "[green]succeeded[/]" if result.plan.success else "[red]did not succeed[/]"
     console.print(
         f"{verdict} after {result.plan.num_steps} steps in {meta['wall_time_s']:.1f} s "
-        f"({result.physics_steps_per_s:,.0f} physics steps/s); plan written to {path}"
+        f"({result.physics_steps_per_s:,.0f} physics steps/s); plan written to {escape(str(path))}"
     )
     if not result.plan.success:
         raise typer.Exit(code=1)

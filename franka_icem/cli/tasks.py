@@ -7,6 +7,7 @@ from pathlib import Path
 from typing import Annotated
 
 import typer
+from rich.markup import escape
 from rich.table import Table
 
 from franka_icem.cli._app import app, console, handle_errors
@@ -61,5 +62,5 @@ def show_command(
                       show_workspace=workspace)
     path = write_png(render_scene(cfg, rc), output)
     source = cfg.source if cfg.source is not None else "(built in)"
-    console.print(f"{'FR3' if fr3 else 'twin'} scene of task [bold]{cfg.task}[/] from {source}, "
-                  f"seed {seed}, camera {camera}: wrote {path}")
+    console.print(f"{'FR3' if fr3 else 'twin'} scene of task [bold]{cfg.task}[/] from "
+                  f"{escape(str(source))}, seed {seed}, camera {escape(camera)}: wrote {escape(str(path))}")

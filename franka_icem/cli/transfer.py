@@ -5,6 +5,7 @@ from __future__ import annotations
 from pathlib import Path
 
 import typer
+from rich.markup import escape
 from rich.table import Table
 
 from franka_icem.cli._app import app, console, handle_errors
@@ -54,7 +55,7 @@ def build(
     save_transfer_library(result.library, path)
     console.print(
         f"library of {result.library.num_steps} steps x {result.library.elites.shape[1]} elites "
-        f"({'solved' if result.plan.success else 'NOT solved'}) written to {path}"
+        f"({'solved' if result.plan.success else 'NOT solved'}) written to {escape(str(path))}"
     )
 
 

@@ -39,14 +39,13 @@ import itertools
 import json
 import logging
 import re
-import tomllib
 from collections.abc import Mapping, Sequence
 from dataclasses import dataclass, field
 from pathlib import Path
 from typing import Any
 
 from franka_icem.errors import ConfigError
-from franka_icem.io_utils import sha256_file
+from franka_icem.io_utils import load_toml_input, sha256_file
 from franka_icem.paths import scenes_dir
 from franka_icem.plan_task import TASK_DEFAULTS, TaskPlanConfig
 from franka_icem.planners import PLANNER_NAMES, PlannerConfig, resolve_transfer_library
@@ -490,10 +489,5 @@ def load_experiment(path: str | Path) -> ExperimentSpec:
         ConfigError: if the file is missing, not TOML, or not a valid experiment.
     """
     path = Path(path)
-    if not path.is_file():
-        raise ConfigError(f"experiment file {str(path)!r} does not exist")
-    try:
-        data = tomllib.loads(path.read_text())
-    except tomllib.TOMLDecodeError as exc:
-        raise ConfigError(f"experiment file {str(path)!r} is not valid TOML: {exc}") from exc
+    data = load_toml_input(path, "experiment file")
     return experiment_from_dict(data, path)

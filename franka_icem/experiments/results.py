@@ -24,6 +24,7 @@ from types import TracebackType
 from typing import Any, TextIO
 
 from franka_icem.errors import FrankaIcemError
+from franka_icem.io_utils import check_output_file, read_input_text
 
 __all__ = ["COLUMNS", "ResultsFile", "ResultsFileError", "latest_rows", "read_results", "rewrite_results",
            "write_parquet"]
@@ -85,6 +86,14 @@ def _fsync_dir(path: Path) -> None:
 
 
 def _parse(path: Path, text: str) -> list[dict[str, str]]:
+    try:
+        return _parse_rows(path, text)
+    except csv.Error as exc:  # NUL bytes, a field over the csv module's size limit
+        raise ResultsFileError(f"{str(path)!r} is not a results file ({exc}); write to a new file (-o) "
+                               "or move this one away") from None
+
+
+def _parse_rows(path: Path, text: str) -> list[dict[str, str]]:
     lines = text.splitlines(keepends=False)
     if not lines:
         return []
@@ -97,6 +106,8 @@ def _parse(path: Path, text: str) -> list[dict[str, str]]:
             f"unexpected {', '.join(extra)}" if extra else "",
             "same columns in another order" if not missing and not extra else "",
         ]))
+        if not set(header) & set(COLUMNS):
+            detail = "its first line is not a results header"
         raise ResultsFileError(
             f"{str(path)!r} is not a results file of this franka-icem version ({detail}); "
             "write to a new file (-o) or move this one away")
@@ -118,9 +129,7 @@ def read_results(path: str | Path) -> list[dict[str, str]]:
             corrupt.
     """
     path = Path(path)
-    if not path.is_file():
-        raise ResultsFileError(f"results file {str(path)!r} does not exist")
-    text = path.read_text(encoding="utf-8")
+    text = read_input_text(path, "results file", ResultsFileError)
     if text and not text.endswith("\n"):
         text = text[: text.rfind("\n") + 1]
     rows = _parse(path, text)
@@ -164,9 +173,14 @@ class ResultsFile:
         self._open()
 
     def _open(self) -> None:
+        check_output_file(self.path, "results file")
         self.path.parent.mkdir(parents=True, exist_ok=True)
         new = not self.path.exists()
-        self._fh = open(self.path, "a", encoding="utf-8", newline="")
+        try:
+            self._fh = open(self.path, "a", encoding="utf-8", newline="")
+        except OSError as exc:
+            raise ResultsFileError(
+                f"cannot open results file {str(self.path)!r}: {exc.strerror or exc}") from exc
         try:
             fcntl.flock(self._fh.fileno(), fcntl.LOCK_EX | fcntl.LOCK_NB)
         except OSError as exc:
@@ -181,21 +195,30 @@ class ResultsFile:
 
     def _load(self, new: bool) -> None:
         raw = self.path.read_bytes()
-        if raw and not raw.endswith(b"\n"):
-            keep = raw.rfind(b"\n") + 1
+        keep = raw.rfind(b"\n") + 1
+        torn = raw[keep:]
+        raw = raw[:keep]
+        # everything is checked before the file is changed: a file that is not a results file
+        # (or holds only a line that is not the start of a header) is left as it is
+        try:
+            text = raw.decode("utf-8")
+        except UnicodeDecodeError as exc:
+            raise ResultsFileError(
+                f"{str(self.path)!r} is not a results file (not UTF-8 text: byte 0x{raw[exc.start]:02x} "
+                f"at offset {exc.start}); write to a new file (-o) or move this one away") from None
+        if torn and not raw and not _header_line().encode().startswith(torn):
+            raise ResultsFileError(
+                f"{str(self.path)!r} is not a results file (its only line is not a header); write to a "
+                "new file (-o) or move this one away")
+        self.rows = _parse(self.path, text)
+        if torn:
             log.warning("%s: dropping a torn last line (%d bytes) left by an interrupted write",
-                        self.path, len(raw) - keep)
+                        self.path, len(torn))
             with open(self.path, "r+b") as fh:
                 fh.truncate(keep)
                 fh.flush()
                 os.fsync(fh.fileno())
-            raw = raw[:keep]
             self.repaired = True
-        try:
-            text = raw.decode("utf-8")
-        except UnicodeDecodeError as exc:
-            raise ResultsFileError(f"{str(self.path)!r} is not a UTF-8 CSV file: {exc}") from exc
-        self.rows = _parse(self.path, text)
         if not text:
             self._write(_header_line())
             if new:

@@ -20,8 +20,8 @@ from typing import Any
 
 import numpy as np
 
-from franka_icem.errors import TrajectoryFormatError, ValidationFailed
-from franka_icem.io_utils import sha256_file
+from franka_icem.errors import OutputFileError, TrajectoryFormatError, ValidationFailed
+from franka_icem.io_utils import check_output_file, sha256_file, temp_file_beside
 from franka_icem.joint_trajectory import JointTrajectory
 from franka_icem.trajectory_io import output_paths, read_timeline, render_trajectory, timeline_from_trajectory
 from franka_icem.trajectory_io.libfranka_format import read_libfranka
@@ -76,15 +76,28 @@ class FileTransaction:
         self.abort()
 
     def stage(self, path: Path, data: bytes) -> Path:
-        """Write ``data`` to a temporary file beside ``path`` (flushed to disk); return it."""
-        path.parent.mkdir(parents=True, exist_ok=True)
-        fd, tmp = tempfile.mkstemp(prefix=f".{path.name}.", suffix=".tmp", dir=path.parent)
-        self._staged[path] = Path(tmp)
-        with os.fdopen(fd, "wb") as fh:
-            fh.write(data)
-            fh.flush()
-            os.fsync(fh.fileno())
-        return Path(tmp)
+        """Write ``data`` to a temporary file beside ``path`` (flushed to disk); return it.
+
+        The temporary gets the permissions the umask gives a new file, so the committed file is
+        as readable as any other file the user writes.
+
+        Raises:
+            OutputFileError: when ``path`` cannot be written (a directory, read-only, a
+                read-only directory) or the write fails.
+        """
+        check_output_file(path)
+        try:
+            fd, tmp = temp_file_beside(path)
+            self._staged[path] = tmp
+            with os.fdopen(fd, "wb") as fh:
+                fh.write(data)
+                fh.flush()
+                os.fsync(fh.fileno())
+        except OSError as exc:
+            if isinstance(exc, OutputFileError):
+                raise
+            raise OutputFileError(f"cannot write output file {str(path)!r}: {exc.strerror or exc}") from exc
+        return tmp
 
     @property
     def staged(self) -> dict[Path, Path]:
@@ -101,7 +114,11 @@ class FileTransaction:
                     fd, bak_name = tempfile.mkstemp(prefix=f".{final.name}.", suffix=".bak",
                                                     dir=final.parent)
                     os.close(fd)
-                    os.replace(final, bak_name)
+                    try:
+                        os.replace(final, bak_name)
+                    except BaseException:  # the old file stays; the reserved name goes
+                        Path(bak_name).unlink(missing_ok=True)
+                        raise
                     backups[final] = Path(bak_name)
                 os.replace(tmp, final)
                 done.append(final)
@@ -207,6 +224,8 @@ def export_trajectory(
         ValidationFailed: when ``report`` failed and ``force`` is False (nothing is written).
         TrajectoryFormatError: on an unknown format, or when the written bytes do not read back
             as ``traj`` (nothing is written).
+        OutputFileError: when a target is a directory or read-only, or writing fails (nothing
+            is written; files that existed are kept).
     """
     out = Path(out)
     if not report.passed and not force:
@@ -217,6 +236,8 @@ def export_trajectory(
         )
     files = render_trajectory(traj, out, fmt)
     man_path = manifest_path(out)
+    for path in (*files, man_path):  # refuse an unwritable target before writing anything
+        check_output_file(path)
     with FileTransaction() as tx:
         for path, data in files.items():
             tx.stage(path, data)

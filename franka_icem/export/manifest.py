@@ -3,29 +3,22 @@
 from __future__ import annotations
 
 import datetime as _dt
-import json
 from pathlib import Path
 from typing import Any
 
 from franka_icem.errors import TrajectoryFormatError
-from franka_icem.io_utils import sha256_file
+from franka_icem.io_utils import load_json_input, sha256_file
 from franka_icem.joint_trajectory import JointTrajectory
 from franka_icem.limits import FR3_LIMITS
 from franka_icem.trajectory_io import timeline_from_trajectory
 from franka_icem.trajectory_io._plain import plain
+from franka_icem.trajectory_io.manifest_metadata import MANIFEST_FORMAT, manifest_path
 from franka_icem.validation.report import ValidationReport
 from franka_icem.versions import software_versions
 
 __all__ = ["MANIFEST_FORMAT", "build_manifest", "load_manifest", "manifest_path", "robot_model_info",
            "verify_manifest"]
 
-MANIFEST_FORMAT = "franka-icem/export-manifest/1"
-
-
-def manifest_path(out: str | Path) -> Path:
-    """``NAME.manifest.json`` beside the exported file ``NAME`` (e.g. ``stack.csv.manifest.json``)."""
-    out = Path(out)
-    return out.with_name(out.name + ".manifest.json")
 
 
 def robot_model_info() -> dict[str, Any]:
@@ -120,12 +113,7 @@ def load_manifest(path: str | Path) -> dict[str, Any]:
         TrajectoryFormatError: when it is missing or not a manifest.
     """
     path = Path(path)
-    if not path.is_file():
-        raise TrajectoryFormatError(f"manifest {str(path)!r} does not exist")
-    try:
-        data = json.loads(path.read_text())
-    except json.JSONDecodeError as exc:
-        raise TrajectoryFormatError(f"{path}:{exc.lineno}:{exc.colno}: not valid JSON: {exc.msg}") from exc
+    data = load_json_input(path, "manifest")
     if not isinstance(data, dict) or data.get("format") != MANIFEST_FORMAT:
         raise TrajectoryFormatError(f"{path}: not a franka-icem export manifest")
     return data

@@ -26,6 +26,7 @@ from pathlib import Path
 from typing import Any
 
 from franka_icem.errors import ConfigError
+from franka_icem.io_utils import load_toml_input
 from franka_icem.planners.config import PlannerConfig, TransferConfig
 
 __all__ = [
@@ -87,12 +88,7 @@ def load_planner_config(path: str | Path, base: PlannerConfig | None = None) -> 
         ConfigError: if the file is missing, not TOML, or holds an invalid setting.
     """
     path = Path(path)
-    if not path.is_file():
-        raise ConfigError(f"planner config file {str(path)!r} does not exist")
-    try:
-        data = tomllib.loads(path.read_text())
-    except tomllib.TOMLDecodeError as exc:
-        raise ConfigError(f"planner config file {str(path)!r} is not valid TOML: {exc}") from exc
+    data = load_toml_input(path, "planner config file")
     unknown = set(data) - {"planner"}
     if unknown:
         raise ConfigError(

@@ -13,11 +13,12 @@ See docs/formats.md for the layouts.
 
 from __future__ import annotations
 
+import dataclasses
 from pathlib import Path
 from typing import Literal, get_args
 
 from franka_icem.errors import TrajectoryFormatError
-from franka_icem.io_utils import atomic_write_bytes
+from franka_icem.io_utils import atomic_write_bytes, check_input_file
 from franka_icem.joint_trajectory import JointTrajectory
 from franka_icem.trajectory_io.csv_format import CSV_COLUMNS, format_csv, read_csv
 from franka_icem.trajectory_io.json_format import (
@@ -28,6 +29,7 @@ from franka_icem.trajectory_io.json_format import (
     trajectory_to_dict,
 )
 from franka_icem.trajectory_io.libfranka_format import format_libfranka, read_libfranka, sidecar_path
+from franka_icem.trajectory_io.manifest_metadata import manifest_metadata
 from franka_icem.trajectory_io.ros2_format import ROS2_FORMAT, format_ros2, read_ros2
 from franka_icem.trajectory_io.timeline import (
     HOLD,
@@ -127,11 +129,10 @@ def detect_format(path: str | Path) -> str:
     header row is ``csv`` and one without is ``libfranka``.
 
     Raises:
-        TrajectoryFormatError: when the file does not exist or is a libfranka sidecar.
+        TrajectoryFormatError: when the file does not exist, is a directory or is a libfranka
+            sidecar.
     """
-    path = Path(path)
-    if not path.is_file():
-        raise TrajectoryFormatError(f"trajectory file {str(path)!r} does not exist")
+    path = check_input_file(path, "trajectory file")
     name = path.name.lower()
     if name.endswith(".gripper.json"):
         raise TrajectoryFormatError(
@@ -142,8 +143,12 @@ def detect_format(path: str | Path) -> str:
         return "json"
     if suffix in (".yaml", ".yml"):
         return "ros2"
-    with open(path, "rb") as fh:
-        head = fh.read(4096).decode("utf-8", errors="replace")
+    try:
+        with open(path, "rb") as fh:
+            head = fh.read(4096).decode("utf-8", errors="replace")
+    except OSError as exc:
+        raise TrajectoryFormatError(
+            f"cannot read trajectory file {str(path)!r}: {exc.strerror or exc}") from None
     stripped = head.lstrip()
     if stripped.startswith("{"):
         return "json"
@@ -164,6 +169,11 @@ def detect_format(path: str | Path) -> str:
 def read_timeline(path: str | Path, fmt: str | None = None) -> Timeline:
     """Read a trajectory file as rows, keeping what it says for the validator.
 
+    Metadata the file has no place for (the ``csv`` format holds none) is taken from the export
+    manifest beside it when the manifest lists the file with its current sha256 (see
+    :func:`~franka_icem.trajectory_io.manifest_metadata.manifest_metadata`), so that every
+    format of one export reads with the same metadata; a note says so.
+
     Args:
         path: the file.
         fmt: one of :data:`FORMATS`; detected with :func:`detect_format` when None.
@@ -174,7 +184,18 @@ def read_timeline(path: str | Path, fmt: str | None = None) -> Timeline:
     fmt = fmt or detect_format(path)
     _check_format(fmt)
     reader = {"csv": read_csv, "libfranka": read_libfranka, "ros2": read_ros2, "json": read_json}[fmt]
-    return reader(path)
+    timeline = reader(path)
+    recorded, note = manifest_metadata(path)
+    missing = {k: v for k, v in recorded.items() if k not in timeline.metadata}
+    notes = list(timeline.notes)
+    if missing:
+        notes.append(f"metadata ({', '.join(sorted(missing))}) taken from the export manifest")
+    if note is not None and not timeline.metadata:
+        notes.append(note)
+    if missing or notes != list(timeline.notes):
+        timeline = dataclasses.replace(timeline, metadata={**timeline.metadata, **missing},
+                                       notes=tuple(notes))
+    return timeline
 
 
 def read_trajectory(path: str | Path, fmt: str | None = None) -> JointTrajectory:

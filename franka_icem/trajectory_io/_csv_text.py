@@ -14,6 +14,7 @@ import numpy as np
 from numpy.typing import NDArray
 
 from franka_icem.errors import TrajectoryFormatError
+from franka_icem.io_utils import read_input_text
 
 __all__ = ["CsvTable", "format_rows", "parse_numbers", "read_csv_table"]
 
@@ -68,15 +69,10 @@ def read_csv_table(path: Path) -> CsvTable:
     """Read a CSV file: blank lines and lines starting with ``#`` are skipped.
 
     Raises:
-        TrajectoryFormatError: when the file is missing, not text, empty, or its rows have
-            different numbers of cells.
+        TrajectoryFormatError: when the file is missing, a directory, not UTF-8 text, empty, or
+            its rows have different numbers of cells.
     """
-    if not path.is_file():
-        raise TrajectoryFormatError(f"trajectory file {str(path)!r} does not exist")
-    try:
-        text = path.read_text(encoding="utf-8")
-    except UnicodeDecodeError as exc:
-        raise TrajectoryFormatError(f"{path}: not a UTF-8 text file ({exc})") from exc
+    text = read_input_text(path, "trajectory file")
     raw = text.splitlines()
     if '"' in text:
         raw = [",".join(c.strip() for c in cells) for cells in csv.reader(raw)]

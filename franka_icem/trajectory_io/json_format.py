@@ -22,6 +22,7 @@ from pathlib import Path
 from typing import Any
 
 from franka_icem.errors import ConfigError, TrajectoryFormatError
+from franka_icem.io_utils import load_json_input
 from franka_icem.joint_trajectory import TRAJECTORY_FORMAT, JointTrajectory
 from franka_icem.limits import ARM_JOINT_NAMES
 from franka_icem.trajectory_io._plain import plain
@@ -88,14 +89,18 @@ def read_json(path: str | Path) -> Timeline:
             trajectory.
     """
     path = Path(path)
-    if not path.is_file():
-        raise TrajectoryFormatError(f"trajectory file {str(path)!r} does not exist")
-    try:
-        data = json.loads(path.read_text(encoding="utf-8"))
-    except json.JSONDecodeError as exc:
-        raise TrajectoryFormatError(f"{path}:{exc.lineno}:{exc.colno}: not valid JSON: {exc.msg}") from exc
+    data = load_json_input(path, "trajectory file")
     if not isinstance(data, dict):
         raise TrajectoryFormatError(f"{path}: expected a JSON object, got {type(data).__name__}")
     traj, names = trajectory_from_dict(data, str(path))
+    starts: list[float | None] = []
+    for k, seg in enumerate(data["segments"]):
+        start = seg.get("start_time") if isinstance(seg, dict) else None
+        try:
+            starts.append(None if start is None else float(start))
+        except (TypeError, ValueError):
+            raise TrajectoryFormatError(f"{path}: segments[{k}].start_time must be a number [s], got "
+                                        f"{start!r}") from None
+    stated = tuple(starts) if any(s is not None for s in starts) else None
     return dataclasses.replace(timeline_from_trajectory(traj, source=str(path)), joint_names=names,
-                               fmt="json")
+                               fmt="json", segment_start_times=stated)

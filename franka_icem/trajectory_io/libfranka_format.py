@@ -21,6 +21,7 @@ import numpy as np
 
 from franka_icem.errors import TrajectoryFormatError
 from franka_icem.gripper import GripperAction
+from franka_icem.io_utils import load_json_input
 from franka_icem.joint_trajectory import SAMPLE_PERIOD
 from franka_icem.limits import ARM_JOINT_NAMES
 from franka_icem.trajectory_io._csv_text import format_rows, parse_numbers, read_csv_table
@@ -95,7 +96,7 @@ def read_libfranka(path: str | Path, sidecar: str | Path | None = None) -> Timel
     metadata: dict[str, Any] = {}
     notes: tuple[str, ...] = ()
     joint_names = tuple(ARM_JOINT_NAMES) if width == 7 else tuple(names)
-    if side.is_file():
+    if side.exists() or sidecar is not None:
         data = _load_sidecar(side, n)
         metadata = dict(data.get("metadata") or {})
         segment, actions, action_rows = _structure(data, n, side)
@@ -104,8 +105,6 @@ def read_libfranka(path: str | Path, sidecar: str | Path | None = None) -> Timel
             joint_names = tuple(str(x) for x in data["joint_names"])
             if len(joint_names) != 7:
                 raise TrajectoryFormatError(f"{side}: joint_names must list 7 names, got {joint_names}")
-    elif sidecar is not None:
-        raise TrajectoryFormatError(f"gripper sidecar {str(side)!r} does not exist")
     else:
         notes = ("no gripper sidecar: read as one arm segment",)
     return Timeline(
@@ -127,10 +126,7 @@ def read_libfranka(path: str | Path, sidecar: str | Path | None = None) -> Timel
 
 
 def _load_sidecar(side: Path, n: int) -> dict[str, Any]:
-    try:
-        data = json.loads(side.read_text())
-    except json.JSONDecodeError as exc:
-        raise TrajectoryFormatError(f"{side}: not valid JSON: {exc}") from exc
+    data = load_json_input(side, "gripper sidecar")
     if not isinstance(data, dict) or data.get("format") != SIDECAR_FORMAT:
         got = data.get("format") if isinstance(data, dict) else type(data).__name__
         raise TrajectoryFormatError(f"{side}: format is {got!r}, expected {SIDECAR_FORMAT!r}")

@@ -30,6 +30,7 @@ import yaml
 
 from franka_icem.errors import TrajectoryFormatError
 from franka_icem.gripper import GripperAction
+from franka_icem.io_utils import read_input_text
 from franka_icem.trajectory_io._plain import plain
 from franka_icem.trajectory_io.timeline import HOLD, Timeline
 
@@ -95,6 +96,52 @@ def format_ros2(timeline: Timeline) -> str:
     return "".join(out)
 
 
+def _check_expansion(data: Any, text_len: int, path: Path) -> None:
+    """Refuse YAML whose aliases expand it beyond what its text can hold.
+
+    Without aliases a YAML text of ``n`` characters holds fewer than ``2 n + 100`` values; a file
+    that nests aliases of aliases (a "billion laughs" file, e.g. in ``metadata``) expands to far
+    more when it is copied or written out. Counting stops at the budget, so this is cheap.
+
+    Raises:
+        TrajectoryFormatError: when the document holds more values than that.
+    """
+    budget = 2 * text_len + 100
+    stack = [data]
+    count = 0
+    while stack:
+        x = stack.pop()
+        count += 1
+        if count > budget:
+            raise TrajectoryFormatError(
+                f"{path}: the YAML expands to more than {budget} values through aliases; refused "
+                "(a file in this format needs no aliases)"
+            )
+        if isinstance(x, dict):
+            stack.extend(x.keys())
+            stack.extend(x.values())
+        elif isinstance(x, list):
+            stack.extend(x)
+
+
+def _load_yaml(text: str, path: Path) -> Any:
+    """Parse YAML with the safe loader; errors name file, line and column.
+
+    Raises:
+        TrajectoryFormatError: on invalid YAML, nesting too deep to parse, or alias expansion.
+    """
+    try:
+        data = yaml.load(text, Loader=_Loader)
+    except yaml.YAMLError as exc:
+        mark = getattr(exc, "problem_mark", None)
+        where = f"{path}:{mark.line + 1}:{mark.column + 1}" if mark is not None else str(path)
+        raise TrajectoryFormatError(f"{where}: not valid YAML: {getattr(exc, 'problem', exc)}") from None
+    except RecursionError:
+        raise TrajectoryFormatError(f"{path}: YAML nested too deeply to read") from None
+    _check_expansion(data, len(text), path)
+    return data
+
+
 def _points(msg: dict[str, Any], path: Path) -> tuple[np.ndarray, ...]:
     names = msg.get("joint_names")
     points = msg.get("points")
@@ -118,8 +165,9 @@ def _points(msg: dict[str, Any], path: Path) -> tuple[np.ndarray, ...]:
         except (KeyError, TypeError, ValueError) as exc:
             raise TrajectoryFormatError(f"{where}: needs positions and time_from_start {{sec, nanosec}} "
                                         f"({exc!r})") from exc
-        if len(pos) != j:
-            raise TrajectoryFormatError(f"{where}: {len(pos)} positions for {j} joint names")
+        if not isinstance(pos, list) or len(pos) != j:
+            got = f"{len(pos)} positions" if isinstance(pos, list) else f"positions {pos!r}"
+            raise TrajectoryFormatError(f"{where}: {got} for {j} joint names")
         vel = p.get("velocities") or []
         acc = p.get("accelerations") or []
         if has_v is None:
@@ -151,7 +199,7 @@ _PREAMBLE = re.compile(
 )
 
 
-def _fast_points(text: str) -> tuple[dict[str, Any], dict[str, Any]] | None:
+def _fast_points(text: str, path: Path) -> tuple[dict[str, Any], dict[str, Any]] | None:
     """Parse a file in exactly the layout :func:`format_ros2` writes, without a YAML parser.
 
     YAML parsing of 30k points takes seconds; this reads them as lines. Any deviation from the
@@ -176,10 +224,10 @@ def _fast_points(text: str) -> tuple[dict[str, Any], dict[str, Any]] | None:
     if sum(per_point) != len(body):
         return None
     try:
-        head = yaml.load(text[:cut], Loader=_Loader)
+        head = _load_yaml(text[:cut], path)
         names = [n.strip() for n in pre.group(1).split(",")]
         cols = [np.array(",".join(m[i] for m in matches).split(","), dtype=np.float64) for i in range(3)]
-    except (yaml.YAMLError, ValueError):
+    except (TrajectoryFormatError, ValueError):
         return None
     n, j = len(matches), len(names)
     if any(c.size != n * j for c in cols) or not isinstance(head, dict):
@@ -203,20 +251,13 @@ def read_ros2(path: str | Path, fast: bool = True) -> Timeline:
         TrajectoryFormatError: naming the file and the line, point or field of the problem.
     """
     path = Path(path)
-    if not path.is_file():
-        raise TrajectoryFormatError(f"trajectory file {str(path)!r} does not exist")
-    text = path.read_text(encoding="utf-8")
-    parsed = _fast_points(text) if fast else None
+    text = read_input_text(path, "trajectory file")
+    parsed = _fast_points(text, path) if fast else None
     if parsed is not None:
         head, arrays = parsed
         return _timeline(path, head, arrays["t"], arrays["q"], arrays["dq"], arrays["ddq"],
                          np.asarray(arrays["names"]))
-    try:
-        data = yaml.load(text, Loader=_Loader)
-    except yaml.YAMLError as exc:
-        mark = getattr(exc, "problem_mark", None)
-        where = f"{path}:{mark.line + 1}:{mark.column + 1}" if mark is not None else str(path)
-        raise TrajectoryFormatError(f"{where}: not valid YAML: {getattr(exc, 'problem', exc)}") from exc
+    data = _load_yaml(text, path)
     if not isinstance(data, dict):
         raise TrajectoryFormatError(f"{path}: expected a YAML mapping, got {type(data).__name__}")
     if "joint_trajectory" in data:
@@ -235,22 +276,45 @@ def read_ros2(path: str | Path, fast: bool = True) -> Timeline:
     return _timeline(path, data, t, q, dq, ddq, names)
 
 
+def _point_range(entry: Any, n: int, where: str, path: Path) -> tuple[int, int]:
+    first, last = int(entry["first_point"]), int(entry["last_point"])
+    if not 0 <= first <= last < n:
+        raise TrajectoryFormatError(f"{path}: {where} spans points {first}..{last}; valid: "
+                                    f"0 <= first_point <= last_point <= {n - 1}")
+    return first, last
+
+
 def _timeline(path: Path, data: dict[str, Any], t: np.ndarray, q: np.ndarray, dq: np.ndarray | None,
               ddq: np.ndarray | None, names: np.ndarray) -> Timeline:
     n = q.shape[0]
     segment = np.zeros(n, dtype=np.int64)
     actions: list[GripperAction] = []
     action_rows: list[tuple[int, int]] = []
-    metadata: dict[str, Any] = dict(data.get("metadata") or {})
+    raw_metadata = data.get("metadata") or {}
+    if not isinstance(raw_metadata, dict):
+        raise TrajectoryFormatError(f"{path}: metadata must be a mapping, got {type(raw_metadata).__name__}")
+    metadata: dict[str, Any] = dict(raw_metadata)
+    try:
+        width0 = float(data.get("initial_gripper_width", 0.08))
+    except (TypeError, ValueError):
+        raise TrajectoryFormatError(f"{path}: initial_gripper_width must be a number [m], got "
+                                    f"{data.get('initial_gripper_width')!r}") from None
     notes: tuple[str, ...] = ()
+    start_times: list[float | None] | None = None
     if "segments" in data:
         segment[:] = HOLD
+        start_times = []
         try:
             for i, s in enumerate(data["segments"]):
-                segment[int(s["first_point"]) : int(s["last_point"]) + 1] = i
-            for a in data.get("gripper_actions") or []:
-                action_rows.append((int(a["first_point"]), int(a["last_point"])))
+                first, last = _point_range(s, n, f"segments[{i}]", path)
+                segment[first : last + 1] = i
+            for k, a in enumerate(data.get("gripper_actions") or []):
+                action_rows.append(_point_range(a, n, f"gripper_actions[{k}]", path))
                 actions.append(GripperAction.from_dict(a))
+                start = a.get("start_time")
+                start_times.append(None if start is None else float(start))
+        except TrajectoryFormatError:
+            raise
         except (KeyError, TypeError, ValueError) as exc:
             raise TrajectoryFormatError(f"{path}: bad segments or gripper_actions entry: {exc!r}") from exc
         hold = np.zeros(n, dtype=bool)
@@ -273,9 +337,10 @@ def _timeline(path: Path, data: dict[str, Any], t: np.ndarray, q: np.ndarray, dq
         segment=segment,
         gripper_actions=tuple(actions),
         action_rows=tuple(action_rows),
-        initial_gripper_width=float(data.get("initial_gripper_width", 0.08)),
+        initial_gripper_width=width0,
         source=str(path),
         fmt="ros2",
         notes=notes,
         metadata=metadata,
+        action_start_times=None if start_times is None else tuple(start_times),
     )

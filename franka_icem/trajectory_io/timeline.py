@@ -85,6 +85,11 @@ class Timeline:
         lines: (N,) [-] 1-based line number of each row in the source, or None.
         notes: what the reader assumed or ignored (e.g. "no time column").
         metadata: the provenance the source carried.
+        action_start_times: [s] when the file says to start each gripper action, from its first
+            row (the ``ros2`` format's ``start_time``; None for an action without one), or None
+            when the format states no such time.
+        segment_start_times: [s] when the file says each arm segment starts, from its first row
+            (the ``json`` format's ``start_time``), or None when the format states none.
     """
 
     t: Array
@@ -101,6 +106,8 @@ class Timeline:
     lines: IntArray | None = None
     notes: tuple[str, ...] = ()
     metadata: dict[str, Any] = field(default_factory=dict)
+    action_start_times: tuple[float | None, ...] | None = None
+    segment_start_times: tuple[float | None, ...] | None = None
 
     def __post_init__(self) -> None:
         t = np.asarray(self.t, dtype=np.float64)
@@ -139,6 +146,11 @@ class Timeline:
             lines = np.asarray(self.lines, dtype=np.int64)
             lines.setflags(write=False)
             object.__setattr__(self, "lines", lines)
+        if self.action_start_times is not None and len(self.action_start_times) != len(self.gripper_actions):
+            raise TrajectoryFormatError(
+                f"{self.source}: {len(self.action_start_times)} gripper start times for "
+                f"{len(self.gripper_actions)} gripper actions"
+            )
 
     # --- structure ----------------------------------------------------------------------------
     @property
@@ -235,6 +247,14 @@ class Timeline:
                     f"{self.location(row)}: the arm moves during the gripper {action.kind} action "
                     "(hold rows must repeat the last configuration)"
                 )
+            need = hold_rows(action.duration)
+            if last - first + 1 < need:
+                raise TrajectoryFormatError(
+                    f"{self.location(first)}: the gripper {action.kind} action of "
+                    f"{action.duration:g} s has {last - first + 1} hold rows; it needs {need} "
+                    "(the arm would move while the hand still works)"
+                )
+        self._check_stated_times()
         metadata = dict(self.metadata)
         if self.dq is None or self.ddq is None:
             metadata["derivatives"] = "estimated"
@@ -244,6 +264,33 @@ class Timeline:
             initial_gripper_width=self.initial_gripper_width,
             metadata=metadata,
         )
+
+
+    def _check_stated_times(self) -> None:
+        """The start times a file states (ros2 actions, json segments) agree with its rows."""
+        t0 = float(self.t[0])
+        if self.action_start_times is not None:
+            for i, ((first, last), action, stated) in enumerate(
+                zip(self.action_rows, self.gripper_actions, self.action_start_times, strict=True)
+            ):
+                rest = max(first - 1, 0)
+                lo = float(self.t[rest]) - t0
+                hi = lo + max(0.0, (last + 1 - rest) * SAMPLE_PERIOD - action.duration)
+                if stated is None or not lo - TIME_TOLERANCE <= stated <= hi + TIME_TOLERANCE:
+                    raise TrajectoryFormatError(
+                        f"{self.source}: gripper_actions[{i}].start_time is {stated!r}; the arm rests "
+                        f"for it from {lo:.3f} s, so it must lie in [{lo:.3f}, {hi:.3f}] s"
+                    )
+        if self.segment_start_times is not None:
+            for s, ((first, _), stated) in enumerate(
+                zip(self.segment_rows(), self.segment_start_times, strict=False)
+            ):
+                want = float(self.t[first]) - t0
+                if stated is None or not abs(stated - want) <= TIME_TOLERANCE:
+                    raise TrajectoryFormatError(
+                        f"{self.source}: segments[{s}].start_time is {stated!r}; its first sample "
+                        f"is at {want:.3f} s"
+                    )
 
 
 def estimate_derivatives(q: Array, segment: IntArray) -> tuple[Array, Array]:

@@ -754,14 +754,13 @@ def load_twin(path: str | Path) -> TwinConfig:
     Raises:
         ConfigError: if the file is missing, not valid TOML, or any field is invalid.
     """
+    from franka_icem.io_utils import read_input_bytes
+
     p = Path(path)
-    try:
-        raw = p.read_bytes()
-    except OSError as exc:
-        raise ConfigError(f"cannot read twin file {str(p)!r}: {exc.strerror}") from exc
+    raw = read_input_bytes(p, "twin file", ConfigError)
     try:
         data = tomllib.loads(raw.decode("utf-8"))
-    except (UnicodeDecodeError, tomllib.TOMLDecodeError) as exc:
+    except (UnicodeDecodeError, tomllib.TOMLDecodeError, RecursionError) as exc:
         raise ConfigError(f"twin file {str(p)!r} is not valid TOML: {exc}") from exc
     cfg = parse_twin(data, origin=str(p))
     from dataclasses import replace

@@ -24,6 +24,7 @@ from franka_icem.validation.report import Violation, exceedances
 __all__ = [
     "SegmentDerivatives",
     "check_commanded",
+    "check_gripper_timing",
     "check_joint_limits",
     "check_rest_and_continuity",
     "check_structure",
@@ -169,9 +170,10 @@ def check_joint_limits(tl: Timeline, cfg: ValidationConfig) -> list[Violation]:
             lo0, hi0 = position_dependent_velocity_bounds(lim, tl.q[first:last])
             lo1, hi1 = position_dependent_velocity_bounds(lim, tl.q[first + 1 : last + 1])
             lo, hi = np.maximum(lo0, lo1), np.minimum(hi0, hi1)
-            inside = np.abs(v) <= lim.dq_max
+            # every sample against this bound too, also those over dq_max (they may lie within
+            # the velocity check's slack and still break the tighter position-dependent bound)
             pd = exceedances(
-                "position_dependent_velocity", np.where(inside, v, 0.0), lo, hi, times[sl], rows[sl],
+                "position_dependent_velocity", v, lo, hi, times[sl], rows[sl],
                 labels, segment=s, unit="rad/s",
                 detail="limit min(dq_max, -dq_offset + sqrt(2 ddq_dec (q_max - q))) at q",
             )
@@ -246,6 +248,63 @@ def check_rest_and_continuity(tl: Timeline, cfg: ValidationConfig) -> list[Viola
             if arr is not None:
                 out.extend(exceedances("hold_motion", arr[sl], -tol2, tol2, times[sl], rows, labels,
                                        detail=f"commanded {name} during the gripper {action.kind}"))
+    return out
+
+
+def check_gripper_timing(tl: Timeline, cfg: ValidationConfig) -> list[Violation]:
+    """The arm waits for every gripper action, and the times the file states agree with its rows.
+
+    A gripper action of duration ``d`` needs the arm to rest from the last row of the segment
+    before it to the first row of the segment after it, ``max(2 ms, d)`` rounded to the
+    millisecond (docs/formats.md): fewer hold rows would let a consumer that streams the file move
+    the arm while the hand still closes (``gripper_hold_too_short``). A ``start_time`` the file
+    gives for an action (ros2) must lie where the arm rests and leave the action its duration
+    before the arm moves again (``gripper_start_time``); a segment's stated ``start_time`` (json)
+    must be the time of its first row (``segment_start_time``). Times are on the robot's 1 kHz
+    clock from the first row.
+    """
+    times = tl.nominal_time()
+    t0 = float(times[0])
+    tol = cfg.time_tolerance
+    out: list[Violation] = []
+    for i, ((first, last), act) in enumerate(zip(tl.action_rows, tl.gripper_actions, strict=True)):
+        rest = max(first - 1, 0)
+        gap = (last + 1 - rest) * DT  # from the last arm row before to the first arm row after
+        required = max(2 * DT, round(act.duration / DT) * DT)
+        if gap < required - tol:
+            out.append(Violation(
+                kind="gripper_hold_too_short", joint=None, time=float(times[first]), value=gap,
+                bound=required, sample=first, end_time=float(times[last]), count=last - first + 1,
+                detail=(f"gripper action {i} ({act.kind}, duration {act.duration:g} s) has "
+                        f"{last - first + 1} hold rows: the arm moves again {gap:.3f} s after it "
+                        f"stopped [s]"),
+            ))
+        stated = None if tl.action_start_times is None else tl.action_start_times[i]
+        if tl.action_start_times is not None:
+            lo = float(times[rest]) - t0
+            hi = lo + max(0.0, gap - act.duration)
+            bad = stated is None or not np.isfinite(stated) or not lo - tol <= stated <= hi + tol
+            if bad:
+                value = float("nan") if stated is None else float(stated)
+                bound = lo if stated is None or not np.isfinite(stated) or stated < lo else hi
+                out.append(Violation(
+                    kind="gripper_start_time", joint=None, time=float(times[rest]), value=value,
+                    bound=bound, sample=rest,
+                    detail=(f"gripper action {i} ({act.kind}) start_time "
+                            f"{'missing' if stated is None else f'{stated:g} s'}; the arm rests "
+                            f"from {lo:.3f} s and moves again at {lo + gap:.3f} s, so a "
+                            f"{act.duration:g} s action must start in [{lo:.3f}, {hi:.3f}] s [s]"),
+                ))
+    if tl.segment_start_times is not None:
+        for s, ((first, _), stated) in enumerate(zip(tl.segment_rows(), tl.segment_start_times,
+                                                       strict=False)):
+            want = float(times[first]) - t0
+            if stated is None or not np.isfinite(stated) or abs(stated - want) > tol:
+                out.append(Violation(
+                    kind="segment_start_time", joint=None, time=float(times[first]),
+                    value=float("nan") if stated is None else float(stated), bound=want, sample=first,
+                    segment=s, detail=f"segment {s} start_time; its first row is at {want:.3f} s [s]",
+                ))
     return out
 
 

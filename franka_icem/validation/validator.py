@@ -23,6 +23,7 @@ from franka_icem.validation.config import ValidationConfig
 from franka_icem.validation.context import CheckContext
 from franka_icem.validation.kinematic_checks import (
     check_commanded,
+    check_gripper_timing,
     check_joint_limits,
     check_rest_and_continuity,
     check_structure,
@@ -121,6 +122,7 @@ def validate_timeline(
         if seven:
             out += check_joint_limits(tl, cfg)
             out += check_rest_and_continuity(tl, cfg)
+            out += check_gripper_timing(tl, cfg)
             out += check_commanded(tl, cfg)
         return out
 
