@@ -15,9 +15,9 @@ from typing import Any
 import numpy as np
 from numpy.typing import NDArray
 
-from franka_icem.errors import TrajectoryFormatError
+from franka_icem.errors import ConfigError, TrajectoryFormatError
 
-__all__ = ["PLAN_FORMAT", "CartesianPlan", "load_plan", "save_plan"]
+__all__ = ["PLAN_FORMAT", "CartesianPlan", "check_same_plan", "load_plan", "save_plan"]
 
 PLAN_FORMAT = "franka-icem/cartesian-plan/1"
 
@@ -154,6 +154,26 @@ class CartesianPlan:
         """Hash of the canonical JSON text of this plan."""
         text = json.dumps(self.to_dict(), sort_keys=True, separators=(",", ":"))
         return hashlib.sha256(text.encode()).hexdigest()
+
+
+def check_same_plan(recorded: object, plan: CartesianPlan, plan_name: str = "the plan") -> None:
+    """Refuse a plan that is not the one a trajectory records it was made from.
+
+    Args:
+        recorded: the trajectory's ``metadata["plan_sha256"]`` (anything but a string, e.g. a
+            file from elsewhere that records none, is not checked).
+        plan: the plan given with it.
+        plan_name: how to name the plan in the message (e.g. its path).
+
+    Raises:
+        ConfigError: when the hashes differ.
+    """
+    if isinstance(recorded, str) and recorded != plan.sha256():
+        raise ConfigError(
+            f"the trajectory was made from another plan than {plan_name} (it records plan_sha256 "
+            f"{recorded[:12]}..., {plan_name} has {plan.sha256()[:12]}...); give the plan it was "
+            "made from"
+        )
 
 
 def save_plan(plan: CartesianPlan, path: str | Path) -> Path:

@@ -32,8 +32,10 @@ from franka_icem.planners import (
     resolve_transfer_library,
     run_mpc,
 )
+from franka_icem.planners.config import MAX_EPISODE_STEPS
 from franka_icem.planners.transfer import workspace_hash
 from franka_icem.tasks import TASK_NAMES, Episode, Task, get_task
+from franka_icem.tasks.sampling import check_seed
 from franka_icem.twin.config import TwinConfig, default_twin, load_twin
 from franka_icem.twin.env import TwinEnv
 from franka_icem.versions import software_versions
@@ -142,8 +144,12 @@ class TaskPlanConfig:
             )
         if self.settle_steps < 0:
             raise ConfigError(f"settle_steps must be >= 0, got {self.settle_steps}")
-        if self.max_steps is not None and self.max_steps < 1:
-            raise ConfigError(f"max_steps must be >= 1, got {self.max_steps}")
+        if self.max_steps is not None and not 1 <= self.max_steps <= MAX_EPISODE_STEPS:
+            raise ConfigError(f"max_steps must be an integer in [1, {MAX_EPISODE_STEPS}] [control "
+                              f"steps], got {self.max_steps}")
+        check_seed(self.seed, "seed")
+        if self.planner_seed is not None:
+            check_seed(self.planner_seed, "planner_seed")
         return TaskPlanConfig(
             task=self.task,
             planner=planner,

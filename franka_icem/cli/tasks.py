@@ -26,8 +26,11 @@ def tasks_command(
         console.print_json(json.dumps(rows))
         return
     table = Table(title="franka-icem tasks (default twins in scenes/<task>.toml)")
-    for col in ("task", "description", "objects", "steps", "success", "rewards"):
-        table.add_column(col)
+    # names are never cut (on a narrow or no terminal the other columns wrap instead), so that
+    # `franka-icem tasks | grep NAME` finds every task
+    table.add_column("task", no_wrap=True, min_width=max(len(r["name"]) for r in rows))
+    for col in ("description", "objects", "steps", "success", "rewards"):
+        table.add_column(col, overflow="fold")
     for r in rows:
         success = f"{r['success_threshold']:g} m" + (", at rest + released" if r["requires_rest"] else "")
         table.add_row(r["name"], r["description"], str(r["objects"]), str(r["episode_length"]), success,

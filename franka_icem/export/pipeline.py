@@ -7,7 +7,7 @@ from collections.abc import Sequence
 from pathlib import Path
 from typing import Any
 
-from franka_icem.cartesian_plan import CartesianPlan, load_plan
+from franka_icem.cartesian_plan import CartesianPlan, check_same_plan, load_plan
 from franka_icem.errors import ConfigError, FrankaIcemError
 from franka_icem.joint_trajectory import JointTrajectory
 from franka_icem.paths import trajectories_dir
@@ -172,11 +172,16 @@ def export_from_file(
 
     Raises:
         TrajectoryFormatError: when the file does not read strictly as a trajectory.
+        ConfigError: when ``plan_path`` is not the plan the trajectory records it was made from
+            (its ``plan_sha256``, for a csv file from the export manifest beside it), or the
+            output is the input.
         ValidationFailed: when validation fails and ``force`` is False.
     """
     src = Path(trajectory_path)
     traj = read_trajectory(src)
     plan = load_plan(plan_path) if plan_path is not None else None
+    if plan is not None:
+        check_same_plan(traj.metadata.get("plan_sha256"), plan, repr(str(plan_path)))
     report = validate_trajectory(traj, config, plan=plan, obstacles=_scene(twin, obstacles, plan))
     target = Path(out) if out is not None else default_output(src, fmt)
     if target.resolve() == src.resolve():

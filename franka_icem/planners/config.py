@@ -9,12 +9,35 @@ as a candidate. The iCEM+TL paper uses K = 20 with 6 shifted + 10 transferred + 
 from __future__ import annotations
 
 import dataclasses
+import math
 from dataclasses import dataclass
 from typing import Any, Literal
 
 from franka_icem.errors import ConfigError
 
-__all__ = ["PlannerConfig", "TransferConfig"]
+__all__ = [
+    "MAX_EPISODE_STEPS",
+    "MAX_HORIZON",
+    "MAX_ITERATIONS",
+    "MAX_ROLLOUT_STEPS",
+    "MAX_SAMPLES",
+    "MAX_THREADS",
+    "PlannerConfig",
+    "TransferConfig",
+]
+
+MAX_SAMPLES = 10_000
+"""Largest population size N."""
+MAX_HORIZON = 1_000
+"""Largest planning horizon [control steps] (40 s at 25 Hz)."""
+MAX_ITERATIONS = 100
+"""Largest number of CEM iterations per control step."""
+MAX_ROLLOUT_STEPS = 1_000_000
+"""Largest ``samples * horizon``: the control steps simulated (and kept) in one iteration."""
+MAX_THREADS = 1_024
+"""Largest number of physics threads."""
+MAX_EPISODE_STEPS = 10_000
+"""Largest episode limit [control steps] (400 s at 25 Hz)."""
 
 TransferAlignment = Literal["clamp", "stop", "phase"]
 
@@ -115,10 +138,16 @@ class PlannerConfig:
         def bad(name: str, rule: str) -> ConfigError:
             return ConfigError(f"{name} must be {rule}, got {getattr(self, name)!r}")
 
-        for name in ("samples", "elites", "iterations", "horizon"):
+        for name, most in (("samples", MAX_SAMPLES), ("elites", MAX_SAMPLES),
+                           ("iterations", MAX_ITERATIONS), ("horizon", MAX_HORIZON)):
             value = getattr(self, name)
-            if not isinstance(value, int) or isinstance(value, bool) or value < 1:
-                raise bad(name, "an integer >= 1")
+            if not isinstance(value, int) or isinstance(value, bool) or not 1 <= value <= most:
+                raise bad(name, f"an integer in [1, {most}]")
+        if self.samples * self.horizon > MAX_ROLLOUT_STEPS:
+            raise ConfigError(
+                f"samples x horizon must be at most {MAX_ROLLOUT_STEPS} (the control steps simulated "
+                f"in one iteration), got {self.samples} x {self.horizon}"
+            )
         if self.elites > self.samples:
             raise ConfigError(
                 f"elites ({self.elites}) must not exceed samples ({self.samples}): "
@@ -126,16 +155,16 @@ class PlannerConfig:
             )
         if not 0.0 <= self.momentum < 1.0:
             raise bad("momentum", "in [0, 1)")
-        if not 0.0 < self.init_std:
-            raise bad("init_std", "> 0")
-        if not (self.noise_beta >= 0.0):
-            raise bad("noise_beta", ">= 0")
-        if not self.population_decay >= 1.0:
-            raise bad("population_decay", ">= 1")
+        if not 0.0 < self.init_std < math.inf:
+            raise bad("init_std", "a finite number > 0")
+        if not 0.0 <= self.noise_beta < math.inf:
+            raise bad("noise_beta", "a finite number >= 0")
+        if not 1.0 <= self.population_decay < math.inf:
+            raise bad("population_decay", "a finite number >= 1")
         if not 0.0 <= self.fraction_elites_reused <= 1.0:
             raise bad("fraction_elites_reused", "in [0, 1]")
-        if self.threads < 0:
-            raise bad("threads", ">= 0 (0 = all cores)")
+        if not 0 <= self.threads <= MAX_THREADS:
+            raise bad("threads", f"in [0, {MAX_THREADS}] (0 = all cores)")
 
     def replace(self, **changes: Any) -> PlannerConfig:
         """A copy with some fields changed (validated again)."""

@@ -10,6 +10,8 @@ from __future__ import annotations
 import hashlib
 import io
 import json
+import os
+import zipfile
 from dataclasses import dataclass, field
 from pathlib import Path
 from typing import Any
@@ -193,8 +195,10 @@ def load_transfer_library(path: str | Path) -> TransferLibrary:
             header = json.loads(str(data["header"]))
             arrays = {k: np.asarray(data[k], dtype=np.float64) for k in
                       ("elites", "elite_returns", "mean", "std")}
-    except (OSError, ValueError, KeyError) as exc:
+    except (OSError, ValueError, KeyError, EOFError, zipfile.BadZipFile, RecursionError) as exc:
         raise TrajectoryFormatError(f"{str(path)!r} is not a transfer library: {exc}") from exc
+    if not isinstance(header, dict):
+        raise TrajectoryFormatError(f"{str(path)!r} is not a transfer library: its header is not a mapping")
     if header.get("format") != TRANSFER_FORMAT:
         raise TrajectoryFormatError(
             f"{str(path)!r} has format {header.get('format')!r}, expected {TRANSFER_FORMAT!r}"
@@ -213,17 +217,37 @@ def library_search_path() -> list[Path]:
     return [trajectories_dir() / "transfer", project_root() / "trajectories" / "transfer"]
 
 
+def _is_path(name_or_path: str | Path) -> bool:
+    """Whether a ``--transfer-from`` value is clearly a path: a ``Path``, a name ending in
+    ``.npz``, or one that contains a directory separator."""
+    if isinstance(name_or_path, Path):
+        return True
+    seps = {os.sep, os.altsep or os.sep, "/"}
+    return name_or_path.lower().endswith(".npz") or any(sep in name_or_path for sep in seps)
+
+
 def resolve_transfer_library(name_or_path: str | Path) -> Path:
-    """Turn a task name (``pick_and_place``) or a path into an existing library file.
+    """Turn a library name (``pick_and_place``) or a path into an existing library file.
+
+    A value that ends in ``.npz`` or contains a separator is a path; anything else is the name
+    of a library in :func:`library_search_path` (the shipped ones), even when a file or folder
+    of that name is in the working directory (e.g. the output folder of an earlier
+    ``pipeline --task push -o push``).
 
     Raises:
-        ConfigError: if no such library exists (lists where it looked and what it found).
+        ConfigError: if no such library exists, saying whether it was read as a path or a name
+            (for a name: where it looked and which libraries it found).
     """
-    candidate = Path(name_or_path)
-    if candidate.suffix == ".npz" or candidate.exists():
+    if _is_path(name_or_path):
+        candidate = Path(name_or_path)
         if candidate.is_file():
             return candidate
-        raise ConfigError(f"transfer library file {str(candidate)!r} does not exist")
+        problem = "is a directory" if candidate.is_dir() else "does not exist"
+        raise ConfigError(
+            f"transfer library file {str(candidate)!r} {problem} (read as a path because it "
+            "ends in .npz or contains a separator; give a library name such as 'push' for a "
+            "shipped one)"
+        )
     found: list[str] = []
     for directory in library_search_path():
         path = directory / f"{name_or_path}.npz"
@@ -234,6 +258,7 @@ def resolve_transfer_library(name_or_path: str | Path) -> Path:
     where = ", ".join(str(d) for d in library_search_path())
     have = ", ".join(sorted(set(found))) or "none"
     raise ConfigError(
-        f"no transfer library for {str(name_or_path)!r} (looked in {where}); available: {have}. "
-        "Build one with `franka-icem transfer build --task TASK`."
+        f"no transfer library for {str(name_or_path)!r} (read as a library name; looked for "
+        f"{name_or_path}.npz in {where}); available: {have}. Build one with `franka-icem "
+        "transfer build --task TASK`, or give a file path ending in .npz."
     )

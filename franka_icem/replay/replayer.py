@@ -21,7 +21,7 @@ import mujoco
 import numpy as np
 from numpy.typing import NDArray
 
-from franka_icem.cartesian_plan import CartesianPlan
+from franka_icem.cartesian_plan import CartesianPlan, check_same_plan
 from franka_icem.errors import ConfigError
 from franka_icem.joint_trajectory import SAMPLE_PERIOD, JointTrajectory
 from franka_icem.limits import ARM_JOINT_NAMES
@@ -121,10 +121,7 @@ def _check_inputs(traj: JointTrajectory, plan: CartesianPlan, twin: TwinConfig, 
     if episode.task != twin.task:
         raise ConfigError(f"the plan's episode is for task {episode.task!r} but the twin describes "
                           f"{twin.task!r}")
-    plan_hash = traj.metadata.get("plan_sha256")
-    if isinstance(plan_hash, str) and plan_hash != plan.sha256():
-        raise ConfigError(f"the trajectory was made from another plan (plan_sha256 {plan_hash[:12]}..., "
-                          f"this plan {plan.sha256()[:12]}...)")
+    check_same_plan(traj.metadata.get("plan_sha256"), plan, "this plan")
 
 
 def _grasp_windows(traj: JointTrajectory, action_rows: tuple[tuple[int, int], ...],

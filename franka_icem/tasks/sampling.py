@@ -26,6 +26,8 @@ if TYPE_CHECKING:
 
 __all__ = [
     "FOOTPRINT_CLEARANCE",
+    "MAX_SEED",
+    "check_seed",
     "object_sizes",
     "rest_height",
     "sample_goal_xy",
@@ -38,6 +40,20 @@ Array = NDArray[np.float64]
 
 FOOTPRINT_CLEARANCE = 0.005
 """Extra gap [m] between two objects' footprint circles."""
+
+MAX_SEED = 2**63 - 1
+"""Largest episode or planner seed (seeds are stored as 64-bit integers in results files)."""
+
+
+def check_seed(value: object, name: str = "seed") -> int:
+    """``value`` if it is a valid seed: an integer in ``[0, MAX_SEED]``.
+
+    Raises:
+        ConfigError: naming the option and the valid range.
+    """
+    if isinstance(value, bool) or not isinstance(value, (int, np.integer)) or not 0 <= value <= MAX_SEED:
+        raise ConfigError(f"{name} must be an integer in [0, 2^63 - 1], got {value!r}")
+    return int(value)
 
 
 def yaw_quat(yaw: float) -> Array:

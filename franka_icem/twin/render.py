@@ -50,6 +50,9 @@ class RenderConfig:
     height: int = 720
 
     def __post_init__(self) -> None:
+        from franka_icem.tasks.sampling import check_seed
+
+        check_seed(self.seed, "seed")
         if self.camera not in CAMERAS:
             raise ConfigError(f"unknown camera {self.camera!r}; valid cameras: {', '.join(CAMERAS)}")
         if not (16 <= self.width <= 1600 and 16 <= self.height <= 1200):
