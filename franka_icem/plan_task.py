@@ -145,8 +145,8 @@ class TaskPlanConfig:
         if self.settle_steps < 0:
             raise ConfigError(f"settle_steps must be >= 0, got {self.settle_steps}")
         if self.max_steps is not None and not 1 <= self.max_steps <= MAX_EPISODE_STEPS:
-            raise ConfigError(f"max_steps must be an integer in [1, {MAX_EPISODE_STEPS}] [control "
-                              f"steps], got {self.max_steps}")
+            raise ConfigError(f"max_steps must be >= 1 and <= {MAX_EPISODE_STEPS} [control steps], "
+                              f"got {self.max_steps}")
         check_seed(self.seed, "seed")
         if self.planner_seed is not None:
             check_seed(self.planner_seed, "planner_seed")

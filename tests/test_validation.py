@@ -562,3 +562,230 @@ def test_plan_objects_round_trip_and_shape_check(tmp_path: Path) -> None:
         CartesianPlan(tcp=plan.tcp, gripper=plan.gripper, gripper_width=plan.gripper_width,
                       actions=plan.actions, dt=plan.dt, task=plan.task, success=True,
                       objects=poses[:-1])
+
+
+# --- every format alike; gripper timing; position-dependent velocity on every sample -----------
+TWIN_PLAN = Path(__file__).parent / "data" / "plans" / "stack_twin_seed0.plan.json"
+"""A real plan (``franka-icem plan --task stack --seed 0``): it carries the twin's object poses."""
+FILE_NAMES = {"json": "stack.json", "csv": "stack.csv", "ros2": "stack.yaml",
+              "libfranka": "stack.libfranka.csv"}
+
+
+@pytest.fixture(scope="module")
+def stack_exports(tmp_path_factory: pytest.TempPathFactory) -> dict[str, Path]:
+    """One stack trajectory (IK + retiming of :data:`TWIN_PLAN`) exported in all four formats."""
+    from franka_icem.export.pipeline import export_from_file, export_from_plan
+
+    root = tmp_path_factory.mktemp("stack_exports")
+    out = {"json": export_from_plan(TWIN_PLAN, "json", root / FILE_NAMES["json"]).files[0]}
+    for fmt in ("csv", "ros2", "libfranka"):
+        out[fmt] = export_from_file(out["json"], fmt, root / FILE_NAMES[fmt], plan_path=TWIN_PLAN).files[0]
+    return out
+
+
+def _hand_in_the_way(plan_path: Path, tl: Timeline) -> object:
+    """The plan with object1's recorded episode start moved into the hand's path (4 cm above the
+    TCP in the middle of the first segment), where the twin never had it."""
+    from franka_icem.cartesian_plan import load_plan
+
+    plan = load_plan(plan_path)
+    first, last = tl.segment_rows()[0]
+    pos, rot = tcp_poses(load_validation_model(), tl.q[(first + last) // 2])
+    episode = dict(plan.metadata["episode"])
+    starts = [list(s) for s in episode["object_start"]]
+    starts[1][:3] = (pos[0] - 0.04 * rot[0][:, 2]).tolist()
+    episode["object_start"] = starts
+    return dataclasses.replace(plan, metadata={**plan.metadata, "episode": episode})
+
+
+def test_every_format_of_one_export_gets_the_same_verdict_with_its_plan(
+    stack_exports: dict[str, Path], tmp_path: Path
+) -> None:
+    """Issue 21 item 1: the csv carries no gripper-event metadata; it is read from the manifest
+    beside it, so the released objects are placed where the twin had them, as for the other
+    formats, instead of guessed. A plan whose recorded start puts object1 in the hand's path
+    (the twin had it elsewhere the whole time) shows the difference: with the guess the csv
+    fails with hand / object1 collisions, the json passes."""
+    from franka_icem.validation.scene import obstacles_from_plan
+
+    base_tl = read_timeline(stack_exports["json"])
+    plan = _hand_in_the_way(TWIN_PLAN, base_tl)
+    boxes = obstacles_from_plan(plan)  # type: ignore[arg-type]
+    reports = {fmt: validate_file(path, CFG, plan=plan, obstacles=boxes)  # type: ignore[arg-type]
+               for fmt, path in stack_exports.items()}
+    for fmt, report in reports.items():
+        assert report.passed, (fmt, report.summary())
+        assert report.counts() == reports["json"].counts()
+    csv_tl = read_timeline(stack_exports["csv"])
+    assert csv_tl.metadata["ik"] == base_tl.metadata["ik"]
+    assert any("taken from the export manifest" in n for n in csv_tl.notes)
+    # the same csv without its manifest: the objects are guessed, the hand hits object1
+    bare = tmp_path / "stack.csv"
+    bare.write_bytes(stack_exports["csv"].read_bytes())
+    guessed = validate_file(bare, CFG, plan=plan, obstacles=boxes)  # type: ignore[arg-type]
+    hits = guessed.of_kind("obstacle_collision")
+    assert hits and all("object1" in (v.joint or "") for v in hits)
+    # a manifest that lists another version of the file lends it nothing
+    (tmp_path / "stack.csv.manifest.json").write_bytes(
+        stack_exports["csv"].with_name("stack.csv.manifest.json").read_bytes())
+    with open(bare, "a") as fh:
+        fh.write("\n")
+    stale = read_timeline(bare)
+    assert "ik" not in stale.metadata and any("differs" in n for n in stale.notes)
+
+
+def _shorten_hold(tl: Timeline, action: int, keep: int) -> Timeline:
+    """Keep only ``keep`` hold rows of a gripper action (its duration unchanged)."""
+    first, last = tl.action_rows[action]
+    rows = np.r_[0:first + keep, last + 1:tl.num_rows]
+    removed = last + 1 - first - keep
+    starts = None
+    if tl.action_start_times is not None:
+        starts = tuple(s if i <= action else (None if s is None else s - removed * DT)
+                       for i, s in enumerate(tl.action_start_times))
+    return Timeline(
+        t=np.arange(rows.size) * DT, q=tl.q[rows], dq=None if tl.dq is None else tl.dq[rows],
+        ddq=None if tl.ddq is None else tl.ddq[rows], joint_names=tl.joint_names,
+        segment=tl.segment[rows], gripper_actions=tl.gripper_actions,
+        action_rows=tuple((f, e) if i < action else (f, f + keep - 1) if i == action
+                          else (f - removed, e - removed) for i, (f, e) in enumerate(tl.action_rows)),
+        initial_gripper_width=tl.initial_gripper_width, source=tl.source, metadata=tl.metadata,
+        action_start_times=starts,
+    )
+
+
+def _write_timeline(tl: Timeline, path: Path, fmt: str) -> Path:
+    from franka_icem.trajectory_io.csv_format import format_csv
+    from franka_icem.trajectory_io.libfranka_format import format_libfranka, sidecar_path
+    from franka_icem.trajectory_io.ros2_format import format_ros2
+
+    if fmt == "csv":
+        path.write_text(format_csv(tl))
+    elif fmt == "ros2":
+        path.write_text(format_ros2(tl))
+    else:
+        csv_text, side = format_libfranka(tl, path.name)
+        path.write_text(csv_text)
+        sidecar_path(path).write_text(side)
+    return path
+
+
+@pytest.mark.parametrize("fmt", ["memory", "csv", "ros2", "libfranka"])
+def test_grasp_hold_shorter_than_its_duration(base: Timeline, fmt: str, tmp_path: Path) -> None:
+    """Issue 21 item 2: the grasp's hold rows cut to 20 ms while its duration (0.5 s) is kept:
+    a consumer streaming the file would move the arm while the hand closes."""
+    from franka_icem.errors import TrajectoryFormatError
+    from franka_icem.trajectory_io import read_trajectory
+
+    assert base.gripper_actions[0].kind == "grasp" and base.gripper_actions[0].duration == 0.5
+    short = _shorten_hold(base, 0, 20)
+    first = short.action_rows[0][0]
+    if fmt == "memory":
+        report = validate_timeline(short, CFG)
+    else:
+        path = _write_timeline(short, tmp_path / f"short.{'yaml' if fmt == 'ros2' else 'csv'}", fmt)
+        report = validate_file(path, CFG)
+        with pytest.raises(TrajectoryFormatError, match="hold rows; it needs 499"):
+            read_trajectory(path)
+    _assert_caught(report, "gripper_hold_too_short", float(base.t[first]))
+    (v,) = report.of_kind("gripper_hold_too_short")
+    assert v.value == pytest.approx(0.021) and v.bound == pytest.approx(0.5)
+    assert validate_timeline(_shorten_hold(base, 0, 499), CFG).passed  # the format's 499 rows pass
+
+
+@pytest.mark.parametrize("start", [6.0, -5.0, "late", None])
+def test_ros2_gripper_start_time_is_checked(exported: Path, base: Timeline, tmp_path: Path,
+                                            start: float | str | None) -> None:
+    """Issue 21 item 3: docs/formats.md tells ROS users to run each gripper action at its
+    ``start_time``; one while the arm still moves (or before the file starts, or one leaving
+    the action too little time before the arm moves again) is an error."""
+    import yaml
+
+    from franka_icem.errors import TrajectoryFormatError
+    from franka_icem.trajectory_io import read_trajectory
+
+    src = tmp_path / "ok.yaml"
+    write_trajectory(base.to_trajectory(), src, "ros2")
+    assert validate_file(src, CFG).passed
+    a, b = base.action_rows[1]
+    rest = float(base.t[a - 1])
+    value = {"late": rest + 0.01}.get(start, start) if isinstance(start, str) else start  # type: ignore[arg-type]
+    text = src.read_text()
+    head, body = text.split("\njoint_trajectory:\n", 1)
+    data = yaml.safe_load(head)
+    assert data["gripper_actions"][1]["start_time"] == pytest.approx(rest)
+    if value is None:
+        del data["gripper_actions"][1]["start_time"]
+    else:
+        data["gripper_actions"][1]["start_time"] = value
+    bad = tmp_path / "bad.yaml"
+    bad.write_text(yaml.safe_dump(data, sort_keys=False) + "joint_trajectory:\n" + body)
+    report = validate_file(bad, CFG)
+    assert report.kinds() == {"gripper_start_time"}, report.summary()
+    (v,) = report.of_kind("gripper_start_time")
+    assert v.time == pytest.approx(rest)
+    with pytest.raises(TrajectoryFormatError, match=r"gripper_actions\[1\]\.start_time"):
+        read_trajectory(bad)
+
+
+def test_json_segment_start_time_is_checked(base: Timeline, tmp_path: Path) -> None:
+    """The json format states each segment's start_time on the timeline; a wrong one is caught."""
+    import json
+
+    src = tmp_path / "ok.json"
+    write_trajectory(base.to_trajectory(), src, "json")
+    data = json.loads(src.read_text())
+    data["segments"][2]["start_time"] += 0.25
+    bad = tmp_path / "bad.json"
+    bad.write_text(json.dumps(data))
+    report = validate_file(bad, CFG)
+    assert report.kinds() == {"segment_start_time"}
+    assert report.of_kind("segment_start_time")[0].time == pytest.approx(base.t[base.segment_rows()[2][0]])
+
+
+def _cruise_then_brake(v_cruise: float, joint: int, lim: object, gap: float) -> Timeline:
+    """One segment: joint ``joint`` cruises at ``v_cruise`` towards its upper limit until the
+    position-dependent bound there is ``gap`` below dq_max, then brakes at 1.5 times the
+    acceleration limit; the other joints stand still."""
+    from franka_icem.limits import FR3Limits
+
+    assert isinstance(lim, FR3Limits)
+    j = joint
+    # where the position-dependent upper bound equals dq_max - gap
+    room = (lim.dq_max[j] - gap + lim.dq_offset[j]) ** 2 / (2 * lim.ddq_dec[j])
+    q_end_cruise = lim.q_max[j] - room
+    cruise = np.full(40, v_cruise)
+    brake = np.maximum(v_cruise - 1.5 * lim.ddq_max[j] * DT * np.arange(1, 400), 0.0)
+    v = np.concatenate([cruise, brake[brake > 0]])
+    q = np.tile(HOME_Q, (v.size + 1, 1))
+    q[:, j] = q_end_cruise - v_cruise * DT * cruise.size + np.concatenate([[0.0], np.cumsum(v) * DT])
+    return Timeline(t=np.arange(q.shape[0]) * DT, q=q, dq=None, ddq=None,
+                    joint_names=base_names(), segment=np.zeros(q.shape[0], dtype=np.int64))
+
+
+def base_names() -> tuple[str, ...]:
+    from franka_icem.limits import ARM_JOINT_NAMES
+
+    return ARM_JOINT_NAMES
+
+
+@pytest.mark.parametrize("margin", [1.0, 0.9])
+def test_position_dependent_velocity_is_checked_above_dq_max(margin: float) -> None:
+    """Issue 21 item 4: a joint-2 cruise 3e-8 rad/s over dq_max (inside the velocity check's
+    1e-6 relative slack) where the position-dependent bound is 1.5e-4 rad/s lower: the samples
+    over dq_max must be checked against that bound too."""
+    from franka_icem.validation.kinematic_checks import check_joint_limits
+
+    cfg = ValidationConfig(margin=margin, position_padding=0.0 if margin == 1.0 else 0.02,
+                           checks=("kinematics",))
+    lim = cfg.joint_limits
+    tl = _cruise_then_brake(lim.dq_max[1] + 3e-8, 1, lim, gap=1.5e-4)
+    found = check_joint_limits(tl, cfg)
+    kinds = {v.kind for v in found if v.joint == "fr3_joint2"}
+    assert "velocity" not in kinds  # within the slack of dq_max
+    pd = [v for v in found if v.kind == "position_dependent_velocity"]
+    assert pd and pd[0].time == pytest.approx(40 * DT)  # where the cruise reaches the tight bound
+    assert max(v.value - v.bound for v in pd) == pytest.approx(1.5e-4 + 3e-8, rel=0.05)
+    # the same cruise and braking below the bound has nothing to report
+    ok = _cruise_then_brake(lim.dq_max[1] - 2e-4, 1, lim, gap=1.5e-4)
+    assert not [v for v in check_joint_limits(ok, cfg) if v.kind == "position_dependent_velocity"]

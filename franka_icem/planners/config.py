@@ -142,7 +142,7 @@ class PlannerConfig:
                            ("iterations", MAX_ITERATIONS), ("horizon", MAX_HORIZON)):
             value = getattr(self, name)
             if not isinstance(value, int) or isinstance(value, bool) or not 1 <= value <= most:
-                raise bad(name, f"an integer in [1, {most}]")
+                raise bad(name, f"an integer >= 1 and <= {most}")
         if self.samples * self.horizon > MAX_ROLLOUT_STEPS:
             raise ConfigError(
                 f"samples x horizon must be at most {MAX_ROLLOUT_STEPS} (the control steps simulated "
@@ -164,7 +164,7 @@ class PlannerConfig:
         if not 0.0 <= self.fraction_elites_reused <= 1.0:
             raise bad("fraction_elites_reused", "in [0, 1]")
         if not 0 <= self.threads <= MAX_THREADS:
-            raise bad("threads", f"in [0, {MAX_THREADS}] (0 = all cores)")
+            raise bad("threads", f">= 0 (0 = all cores) and <= {MAX_THREADS}")
 
     def replace(self, **changes: Any) -> PlannerConfig:
         """A copy with some fields changed (validated again)."""
