@@ -70,7 +70,7 @@ def test_bad_twin_file_is_rejected_with_a_clear_message(filename: str, fragments
 
 
 def test_missing_file() -> None:
-    with pytest.raises(ConfigError, match="twin file .*does_not_exist.toml.* does not exist"):
+    with pytest.raises(ConfigError, match=r"twin file .*does_not_exist\.toml.* does not exist"):
         load_twin(DATA / "does_not_exist.toml")
 
 

@@ -20,7 +20,7 @@ import pytest
 from numpy.testing import assert_allclose
 
 from franka_icem.joint_trajectory import SAMPLE_PERIOD, JointTrajectory, TrajectorySegment
-from franka_icem.limits import HOME_Q
+from franka_icem.limits import ARM_JOINT_NAMES, HOME_Q, FR3Limits
 from franka_icem.trajectory_io import Timeline, read_timeline, timeline_from_trajectory, write_trajectory
 from franka_icem.validation import (
     Box,
@@ -707,9 +707,9 @@ def test_ros2_gripper_start_time_is_checked(exported: Path, base: Timeline, tmp_
     src = tmp_path / "ok.yaml"
     write_trajectory(base.to_trajectory(), src, "ros2")
     assert validate_file(src, CFG).passed
-    a, b = base.action_rows[1]
-    rest = float(base.t[a - 1])
-    value = {"late": rest + 0.01}.get(start, start) if isinstance(start, str) else start  # type: ignore[arg-type]
+    first, _ = base.action_rows[1]
+    rest = float(base.t[first - 1])
+    value = rest + 0.01 if start == "late" else start
     text = src.read_text()
     head, body = text.split("\njoint_trajectory:\n", 1)
     data = yaml.safe_load(head)
@@ -743,13 +743,10 @@ def test_json_segment_start_time_is_checked(base: Timeline, tmp_path: Path) -> N
     assert report.of_kind("segment_start_time")[0].time == pytest.approx(base.t[base.segment_rows()[2][0]])
 
 
-def _cruise_then_brake(v_cruise: float, joint: int, lim: object, gap: float) -> Timeline:
+def _cruise_then_brake(v_cruise: float, joint: int, lim: FR3Limits, gap: float) -> Timeline:
     """One segment: joint ``joint`` cruises at ``v_cruise`` towards its upper limit until the
     position-dependent bound there is ``gap`` below dq_max, then brakes at 1.5 times the
     acceleration limit; the other joints stand still."""
-    from franka_icem.limits import FR3Limits
-
-    assert isinstance(lim, FR3Limits)
     j = joint
     # where the position-dependent upper bound equals dq_max - gap
     room = (lim.dq_max[j] - gap + lim.dq_offset[j]) ** 2 / (2 * lim.ddq_dec[j])
@@ -760,13 +757,7 @@ def _cruise_then_brake(v_cruise: float, joint: int, lim: object, gap: float) -> 
     q = np.tile(HOME_Q, (v.size + 1, 1))
     q[:, j] = q_end_cruise - v_cruise * DT * cruise.size + np.concatenate([[0.0], np.cumsum(v) * DT])
     return Timeline(t=np.arange(q.shape[0]) * DT, q=q, dq=None, ddq=None,
-                    joint_names=base_names(), segment=np.zeros(q.shape[0], dtype=np.int64))
-
-
-def base_names() -> tuple[str, ...]:
-    from franka_icem.limits import ARM_JOINT_NAMES
-
-    return ARM_JOINT_NAMES
+                    joint_names=ARM_JOINT_NAMES, segment=np.zeros(q.shape[0], dtype=np.int64))
 
 
 @pytest.mark.parametrize("margin", [1.0, 0.9])
