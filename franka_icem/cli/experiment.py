@@ -13,6 +13,7 @@ from rich.table import Table
 
 from franka_icem.cli._app import app, console, err_console, handle_errors
 from franka_icem.errors import ConfigError
+from franka_icem.io_utils import check_output_file
 from franka_icem.planners import PLANNER_NAMES
 from franka_icem.tasks import TASK_NAMES
 
@@ -107,6 +108,7 @@ def experiment(
     from franka_icem.experiments.runner import RunnerConfig, plan_run, run_experiment
     from franka_icem.planners.config_file import planner_config_from_dict, planner_settings_table
 
+    check_output_file(output, "results file")
     tasks = _split_str(task)
     if spec is None and not tasks:
         raise ConfigError("give an experiment file or at least --task (valid tasks: "

@@ -754,13 +754,14 @@ def load_twin(path: str | Path) -> TwinConfig:
     Raises:
         ConfigError: if the file is missing, not valid TOML, or any field is invalid.
     """
-    from franka_icem.io_utils import read_input_bytes
+    from franka_icem.io_utils import read_input_text
 
     p = Path(path)
-    raw = read_input_bytes(p, "twin file", ConfigError)
+    text = read_input_text(p, "twin file", ConfigError)
+    raw = text.encode("utf-8")  # the file's bytes (valid UTF-8 round-trips exactly)
     try:
-        data = tomllib.loads(raw.decode("utf-8"))
-    except (UnicodeDecodeError, tomllib.TOMLDecodeError, RecursionError) as exc:
+        data = tomllib.loads(text)
+    except (tomllib.TOMLDecodeError, RecursionError) as exc:
         raise ConfigError(f"twin file {str(p)!r} is not valid TOML: {exc}") from exc
     cfg = parse_twin(data, origin=str(p))
     from dataclasses import replace
