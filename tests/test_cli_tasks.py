@@ -28,6 +28,19 @@ def test_tasks_lists_every_task() -> None:
     assert table.exit_code == 0 and "shelf2" in table.output
 
 
+@pytest.mark.parametrize("columns", ["80", "40"])
+def test_task_names_are_never_cut_off_a_terminal(columns: str) -> None:
+    """Issue 21 item 14: `franka-icem tasks | grep pick_and_place` must find the task."""
+    result = CliRunner().invoke(app, ["tasks"], env={"COLUMNS": columns})
+    assert result.exit_code == 0, result.output
+    for name in TASK_NAMES:
+        assert any(line.split("│")[1].strip() == name for line in result.output.splitlines()
+                   if line.count("│") > 2), name
+    piped = subprocess.run([sys.executable, "-m", "franka_icem", "tasks"], cwd=ROOT, capture_output=True,
+                           text=True, timeout=120, env={**os.environ, "COLUMNS": columns})
+    assert [n for n in TASK_NAMES if n not in piped.stdout] == []
+
+
 def _show(*args: str) -> subprocess.CompletedProcess[str]:
     # rendering needs MUJOCO_GL set before MuJoCo is imported: run in a fresh interpreter
     env = {**os.environ, "MUJOCO_GL": os.environ.get("MUJOCO_GL", "egl")}

@@ -305,3 +305,83 @@ def test_twin_scene_becomes_obstacles() -> None:
     assert objects[0].mass == pytest.approx(0.1)
     shelf = obstacles_from_twin(scenes_dir() / "shelf1.toml")
     assert any(b.kind == "shelf" for b in shelf)
+
+
+# --- files for other users, plans that belong to the trajectory, unwritable outputs -------------
+@pytest.mark.parametrize("umask", [0o022, 0o027])
+def test_exported_files_get_the_umasks_permissions(traj: JointTrajectory, report: ValidationReport,
+                                                  tmp_path: Path, umask: int) -> None:
+    """Issue 21 item 13: exports were 0600 whatever the umask, so a ROS node running as another
+    user could not read them; every writer now gives new files ``0o666 & ~umask``."""
+    from franka_icem.io_utils import atomic_write_text
+
+    old = os.umask(umask)
+    try:
+        written = []
+        for fmt in FORMATS:
+            result = export_trajectory(traj, fmt, tmp_path / fmt / f"t{default_suffix(fmt)}", report)
+            written += [*result.files, result.manifest]
+        written.append(atomic_write_text(tmp_path / "report.json", "{}\n"))
+    finally:
+        os.umask(old)
+    assert len(written) == 10
+    for path in written:
+        assert path.stat().st_mode & 0o777 == 0o666 & ~umask, path
+
+
+def test_export_checks_that_the_plan_is_the_trajectorys(tmp_path: Path) -> None:
+    """Issue 21 item 5: ``export --trajectory T --plan P`` refuses a P that T was not made from
+    (as replay does), so the manifest never records a plan hash that disagrees with T's."""
+    from franka_icem.cartesian_plan import load_plan
+    from franka_icem.errors import ConfigError
+    from franka_icem.export.pipeline import export_from_file
+
+    plan = load_plan(PLANS / "push.plan.json")
+    mine = dataclasses.replace(pick_place_trajectory(), metadata={"plan_sha256": plan.sha256()})
+    other = dataclasses.replace(mine, metadata={"plan_sha256": "f" * 64})
+    write_trajectory(mine, tmp_path / "mine.json", "json")
+    write_trajectory(other, tmp_path / "other.json", "json")
+    cfg = dataclasses.replace(CONFIG, checks=("kinematics",))
+    with pytest.raises(ConfigError, match="made from another plan"):
+        export_from_file(tmp_path / "other.json", "csv", tmp_path / "other.csv", cfg,
+                         plan_path=PLANS / "push.plan.json", force=True)
+    assert not (tmp_path / "other.csv").exists()
+    result = export_from_file(tmp_path / "mine.json", "csv", tmp_path / "mine.csv", cfg,
+                              plan_path=PLANS / "push.plan.json", force=True)
+    manifest = load_manifest(result.manifest)
+    assert manifest["source_plan"]["plan_sha256"] == manifest["trajectory"]["metadata"]["plan_sha256"]
+    # the csv holds no metadata: re-exporting it reads the plan hash from its manifest
+    with pytest.raises(ConfigError, match="made from another plan"):
+        export_from_file(result.files[0], "json", tmp_path / "again.json", cfg,
+                         plan_path=PLANS / "pick_and_place.plan.json", force=True)
+
+
+def test_a_failed_backup_rename_leaves_no_bak_file(traj: JointTrajectory, report: ValidationReport,
+                                                   tmp_path: Path, monkeypatch: pytest.MonkeyPatch) -> None:
+    """Issue 21 item 9: when moving the old file aside fails, the reserved .bak name is removed
+    and the old files stay as they were."""
+    export_trajectory(traj, "csv", tmp_path / "t.csv", report)
+    before = _listing(tmp_path)
+    real_replace = os.replace
+
+    def failing_backup(src: str | os.PathLike[str], dst: str | os.PathLike[str]) -> None:
+        if str(dst).endswith(".bak"):
+            raise PermissionError(13, "Permission denied")
+        real_replace(src, dst)
+
+    monkeypatch.setattr(exporter_module.os, "replace", failing_backup)
+    with pytest.raises(OSError, match="Permission denied"):
+        export_trajectory(traj, "csv", tmp_path / "t.csv", report)
+    assert _listing(tmp_path) == before
+
+
+def test_paths_with_brackets_print_as_they_are(traj: JointTrajectory, tmp_path: Path) -> None:
+    """Issue 21 item 8: output goes through no terminal markup: '[bold]y.csv' is not printed
+    as 'y.csv' and '[/x]' does not crash."""
+    src = tmp_path / "t.json"
+    write_trajectory(traj, src, "json")
+    for name in ("[bold]y.csv", "[/x].csv"):
+        out = tmp_path / name
+        res = runner.invoke(app, ["export", "--trajectory", str(src), "-o", str(out)])
+        assert res.exit_code == 0, res.output
+        assert f"wrote {out}\n" in res.output and out.is_file()

@@ -245,3 +245,30 @@ def test_pipeline_attempts_replan_the_same_episode_until_the_fr3_replay_passes(
     assert [p.name for p in result.files] == ["reach_seed4.plan.json", "reach_seed4_try2.plan.json"]
     with pytest.raises(ConfigError, match="attempts must be >= 1"):
         PipelineConfig(out_dir=tmp_path, attempts=0)
+
+
+def test_a_task_name_means_the_shipped_library_even_beside_a_folder_of_that_name(
+    tmp_path: Path, monkeypatch: pytest.MonkeyPatch
+) -> None:
+    """Issue 21 item 15: a folder called ``push`` in the working directory (the output folder of
+    an earlier ``pipeline --task push -o push``) does not shadow the shipped push library."""
+    from franka_icem.paths import project_root
+    from franka_icem.planners import resolve_transfer_library
+
+    monkeypatch.chdir(tmp_path)
+    monkeypatch.delenv("FRANKA_ICEM_TRAJECTORIES", raising=False)
+    (tmp_path / "push").mkdir()
+    (tmp_path / "slide").write_text("not a library")
+    shipped = project_root() / "trajectories" / "transfer"
+    assert resolve_transfer_library("push") == shipped / "push.npz"
+    assert resolve_transfer_library("slide") == shipped / "slide.npz"
+    with pytest.raises(ConfigError, match=r"'push' is a directory \(read as a path"):
+        resolve_transfer_library("push/")
+    with pytest.raises(ConfigError, match=r"'mine\.npz' does not exist \(read as a path"):
+        resolve_transfer_library("mine.npz")
+    with pytest.raises(ConfigError, match=r"no transfer library for 'juggle' \(read as a library name"):
+        resolve_transfer_library("juggle")
+    library = tmp_path / "lib" / "custom.npz"
+    library.parent.mkdir()
+    library.write_bytes((shipped / "push.npz").read_bytes())
+    assert resolve_transfer_library(str(library)) == library
