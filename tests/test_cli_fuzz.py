@@ -157,6 +157,8 @@ CASES: list[Case] = [
     Case(("plan", "--task", "push", "--init-std", "inf"), ("init_std", "inf", "finite")),
     Case(("plan", "--task", "push", "--planner-config", "garbage.toml"), ("'garbage.toml'", "not UTF-8")),
     Case(("plan", "--task", "push", "--twin", "folder"), ("'folder'", "is a directory")),
+    Case(("plan", "--task", "push", "-o", "folder"), ("plan file 'folder'", "is a directory")),
+    Case(("ik", "push.plan.json", "-o", "ro.csv"), ("joint path file 'ro.csv'", "read-only")),
     Case(("plan", "--task", "juggle"), ("'juggle'", "valid: reach")),
     Case(("plan", "--task", "slide", "--planner", "icem-tl", "--transfer-from", "nothere.npz"),
          ("'nothere.npz'", "does not exist", "read as a path")),

@@ -76,9 +76,12 @@ def ik(
         obstacles_from_dicts,
         plan_to_joint_path,
     )
+    from franka_icem.io_utils import check_output_file
     from franka_icem.joint_path import save_joint_path
 
     plan = load_plan(plan_file)
+    out = output or plan_file.with_name(_stem(plan_file) + ".path.json")
+    check_output_file(out, "joint path file")
     config = IKConfig(
         backend=backend,  # type: ignore[arg-type]
         yaw=yaw, tolerance_pos=tolerance_mm * 1e-3, tolerance_rot_deg=tolerance_deg,
@@ -97,7 +100,6 @@ def ik(
     else:
         obstacles = default_obstacles(table_height)
     path = plan_to_joint_path(plan, config, start_q=_parse_start_q(start_q), obstacles=obstacles)
-    out = output or plan_file.with_name(_stem(plan_file) + ".path.json")
     save_joint_path(path, out)
     tracking = path.metadata["ik"]["tracking"]
     table = Table(title=f"joint path ({config.backend})")
@@ -132,16 +134,18 @@ def retime(
     ),
 ) -> None:
     """Time-parameterise a joint path at 1 kHz inside the FR3 limits (toppra, jerk filter, ruckig)."""
+    from franka_icem.io_utils import check_output_file
     from franka_icem.joint_path import load_joint_path
     from franka_icem.joint_trajectory import save_trajectory_json
     from franka_icem.timing import RetimeConfig, check_trajectory
     from franka_icem.timing import retime as retime_path
 
     path = load_joint_path(path_file)
+    out = output or path_file.with_name(_stem(path_file) + ".traj.json")
+    check_output_file(out, "trajectory file")
     config = RetimeConfig(speed_scale=speed_scale, accel_scale=accel_scale, jerk_scale=jerk_scale,
                           margin=margin)
     traj = retime_path(path, config)
-    out = output or path_file.with_name(_stem(path_file) + ".traj.json")
     save_trajectory_json(traj, out)
     check = check_trajectory(traj, config.envelope())
     table = Table(title="trajectory (1 kHz)")

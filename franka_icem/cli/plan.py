@@ -70,8 +70,11 @@ def plan(
     Writes a CartesianPlan (TCP path + gripper commands per control step in the FR3 base frame).
     Exits 1 when the task was not solved (the plan is still written, marked as failed).
     """
+    from franka_icem.io_utils import check_output_file
     from franka_icem.plan_task import plan_task
 
+    if output is not None:
+        check_output_file(output, "plan file")  # before minutes of planning, not after
     request = planning_request(
         task, planner, transfer_from, reward, planner_config, settings, seed, twin, max_steps,
         samples=samples, elites=elites, horizon=horizon, iterations=iterations, momentum=momentum,

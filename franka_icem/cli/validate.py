@@ -134,6 +134,10 @@ def validate(
 
     cfg = config_from_options(margin, position_padding, torque_margin, cartesian_margin, start_q,
                               payload_mass, plan_tolerance, skip)
+    if report_path is not None:
+        from franka_icem.io_utils import check_output_file
+
+        check_output_file(report_path, "report file")
     plan_obj = load_plan(plan) if plan is not None else None
     obstacles: tuple[Box, ...] | None = None
     if twin is not None:
