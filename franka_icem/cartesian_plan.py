@@ -15,9 +15,9 @@ from typing import Any
 import numpy as np
 from numpy.typing import NDArray
 
-from franka_icem.errors import TrajectoryFormatError
+from franka_icem.errors import ConfigError, TrajectoryFormatError
 
-__all__ = ["PLAN_FORMAT", "CartesianPlan", "load_plan", "save_plan"]
+__all__ = ["PLAN_FORMAT", "CartesianPlan", "check_same_plan", "load_plan", "save_plan"]
 
 PLAN_FORMAT = "franka-icem/cartesian-plan/1"
 
@@ -156,6 +156,26 @@ class CartesianPlan:
         return hashlib.sha256(text.encode()).hexdigest()
 
 
+def check_same_plan(recorded: object, plan: CartesianPlan, plan_name: str = "the plan") -> None:
+    """Refuse a plan that is not the one a trajectory records it was made from.
+
+    Args:
+        recorded: the trajectory's ``metadata["plan_sha256"]`` (anything but a string, e.g. a
+            file from elsewhere that records none, is not checked).
+        plan: the plan given with it.
+        plan_name: how to name the plan in the message (e.g. its path).
+
+    Raises:
+        ConfigError: when the hashes differ.
+    """
+    if isinstance(recorded, str) and recorded != plan.sha256():
+        raise ConfigError(
+            f"the trajectory was made from another plan than {plan_name} (it records plan_sha256 "
+            f"{recorded[:12]}..., {plan_name} has {plan.sha256()[:12]}...); give the plan it was "
+            "made from"
+        )
+
+
 def save_plan(plan: CartesianPlan, path: str | Path) -> Path:
     """Write ``plan`` as JSON atomically (a temporary file renamed into place).
 
@@ -173,15 +193,13 @@ def load_plan(path: str | Path) -> CartesianPlan:
     """Read a plan written by :func:`save_plan`.
 
     Raises:
-        TrajectoryFormatError: if the file is missing, not JSON, or not a plan.
+        TrajectoryFormatError: if the file is missing, a directory, not UTF-8 JSON, or not a
+            plan.
     """
+    from franka_icem.io_utils import load_json_input
+
     path = Path(path)
-    if not path.is_file():
-        raise TrajectoryFormatError(f"plan file {str(path)!r} does not exist")
-    try:
-        data = json.loads(path.read_text())
-    except json.JSONDecodeError as exc:
-        raise TrajectoryFormatError(f"plan file {str(path)!r} is not valid JSON: {exc}") from exc
+    data = load_json_input(path, "plan file")
     if not isinstance(data, dict):
         raise TrajectoryFormatError(f"plan file {str(path)!r} does not hold a JSON object")
     return CartesianPlan.from_dict(data)

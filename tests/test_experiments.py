@@ -181,7 +181,7 @@ def test_bad_definitions(data: dict[str, Any], match: str) -> None:
 
 def test_shipped_definitions_expand_with_bounded_episodes() -> None:
     expected = {"main_result": 140, "ablation_upstream": 70, "ablation_tl_rr": 120, "ablation_samples": 60,
-                "ablation_elites": 60, "shelf2_transfer": 20, "pipeline_all_tasks": 40}
+                "ablation_elites": 60, "shelf2_transfer": 20, "pipeline_all_tasks": 80}
     found = {p.stem: p for p in DEFINITIONS.glob("*.toml")}
     assert set(found) == set(expected)
     for name, path in found.items():
@@ -192,7 +192,7 @@ def test_shipped_definitions_expand_with_bounded_episodes() -> None:
             assert e.max_steps <= 400, (name, e.task, e.max_steps)
     pipeline = load_experiment(found["pipeline_all_tasks"]).episodes()
     assert {e.mode for e in pipeline} == {"pipeline"}
-    assert len({e.task for e in pipeline}) == 8 and {e.seed for e in pipeline} == set(range(5))
+    assert len({e.task for e in pipeline}) == 8 and {e.seed for e in pipeline} == set(range(10))
 
 
 # --- running -------------------------------------------------------------------------------------

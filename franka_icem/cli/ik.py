@@ -3,12 +3,12 @@ JointTrajectory)."""
 
 from __future__ import annotations
 
-import json
 from pathlib import Path
 from typing import Annotated
 
 import numpy as np
 import typer
+from rich.markup import escape
 from rich.table import Table
 
 from franka_icem.cli._app import app, console, handle_errors
@@ -76,9 +76,12 @@ def ik(
         obstacles_from_dicts,
         plan_to_joint_path,
     )
+    from franka_icem.io_utils import check_output_file
     from franka_icem.joint_path import save_joint_path
 
     plan = load_plan(plan_file)
+    out = output or plan_file.with_name(_stem(plan_file) + ".path.json")
+    check_output_file(out, "joint path file")
     config = IKConfig(
         backend=backend,  # type: ignore[arg-type]
         yaw=yaw, tolerance_pos=tolerance_mm * 1e-3, tolerance_rot_deg=tolerance_deg,
@@ -88,17 +91,15 @@ def ik(
     if no_obstacles:
         obstacles = ()
     elif obstacles_file is not None:
-        try:
-            items = json.loads(obstacles_file.read_text())
-        except (OSError, json.JSONDecodeError) as exc:
-            raise ConfigError(f"cannot read obstacles from {str(obstacles_file)!r}: {exc}") from exc
+        from franka_icem.io_utils import load_json_input
+
+        items = load_json_input(obstacles_file, "obstacles file", ConfigError)
         if not isinstance(items, list):
             raise ConfigError(f"{str(obstacles_file)!r} must hold a JSON list of boxes")
         obstacles = obstacles_from_dicts(items)
     else:
         obstacles = default_obstacles(table_height)
     path = plan_to_joint_path(plan, config, start_q=_parse_start_q(start_q), obstacles=obstacles)
-    out = output or plan_file.with_name(_stem(plan_file) + ".path.json")
     save_joint_path(path, out)
     tracking = path.metadata["ik"]["tracking"]
     table = Table(title=f"joint path ({config.backend})")
@@ -115,7 +116,7 @@ def ik(
         f"{tracking['max_orientation_error_deg']:.3f} deg (tolerance {tolerance_mm:g} mm / "
         f"{tolerance_deg:g} deg), IK {path.metadata['ik']['wall_time_s']:.2f} s"
     )
-    console.print(f"wrote {out}")
+    console.print(f"wrote {escape(str(out))}")
 
 
 @app.command()
@@ -140,16 +141,18 @@ def retime(
     ),
 ) -> None:
     """Time-parameterise a joint path at 1 kHz inside the FR3 limits (toppra, jerk filter, ruckig)."""
+    from franka_icem.io_utils import check_output_file
     from franka_icem.joint_path import load_joint_path
     from franka_icem.joint_trajectory import save_trajectory_json
     from franka_icem.timing import RetimeConfig, check_trajectory
     from franka_icem.timing import retime as retime_path
 
     path = load_joint_path(path_file)
+    out = output or path_file.with_name(_stem(path_file) + ".traj.json")
+    check_output_file(out, "trajectory file")
     config = RetimeConfig(timing=timing, plan_speed=plan_speed, speed_scale=speed_scale,
                           accel_scale=accel_scale, jerk_scale=jerk_scale, margin=margin)
     traj = retime_path(path, config)
-    out = output or path_file.with_name(_stem(path_file) + ".traj.json")
     save_trajectory_json(traj, out)
     check = check_trajectory(traj, config.envelope())
     table = Table(title="trajectory (1 kHz)")
@@ -167,4 +170,4 @@ def retime(
         f"{peak['jerk']:.2f} of the envelope (margin {margin:g}); check "
         f"{'passed' if check.passed else 'FAILED'}"
     )
-    console.print(f"wrote {out}")
+    console.print(f"wrote {escape(str(out))}")

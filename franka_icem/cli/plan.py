@@ -7,6 +7,7 @@ from pathlib import Path
 from typing import Annotated
 
 import typer
+from rich.markup import escape
 from rich.progress import BarColumn, Progress, TextColumn, TimeElapsedColumn
 
 from franka_icem.cartesian_plan import save_plan
@@ -69,8 +70,11 @@ def plan(
     Writes a CartesianPlan (TCP path + gripper commands per control step in the FR3 base frame).
     Exits 1 when the task was not solved (the plan is still written, marked as failed).
     """
+    from franka_icem.io_utils import check_output_file
     from franka_icem.plan_task import plan_task
 
+    if output is not None:
+        check_output_file(output, "plan file")  # before minutes of planning, not after
     request = planning_request(
         task, planner, transfer_from, reward, planner_config, settings, seed, twin, max_steps,
         samples=samples, elites=elites, horizon=horizon, iterations=iterations, momentum=momentum,
@@ -78,7 +82,8 @@ def plan(
     )
     console.print(
         f"[bold]plan[/] {task} (seed {seed}) with [cyan]{request.planner}[/], reward "
-        f"{request.reward}" + (f", transfer from {request.transfer_from}" if request.transfer_from else "")
+        f"{escape(str(request.reward))}"
+        + (f", transfer from {escape(request.transfer_from)}" if request.transfer_from else "")
     )
     with Progress(
         TextColumn("step {task.completed:>4.0f}/{task.total:.0f}"),
@@ -102,7 +107,7 @@ def plan(
     verdict = "[green]succeeded[/]" if result.plan.success else "[red]did not succeed[/]"
     console.print(
         f"{verdict} after {result.plan.num_steps} steps in {meta['wall_time_s']:.1f} s "
-        f"({result.physics_steps_per_s:,.0f} physics steps/s); plan written to {path}"
+        f"({result.physics_steps_per_s:,.0f} physics steps/s); plan written to {escape(str(path))}"
     )
     if not result.plan.success:
         raise typer.Exit(code=1)
