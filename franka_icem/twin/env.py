@@ -383,7 +383,8 @@ class TwinEnv:
 
         Boxes are axis-aligned (the housing's collision box; each object's box in its start
         orientation). Along an axis where the two boxes overlap (within the clearance) in the
-        other two axes, the speed towards the object is capped so that the TCP stops within the
+        other two axes, now or before the TCP could stop at its current velocity, the speed
+        towards the object is capped so that the TCP stops within the
         gap ``d`` beyond the clearance: ``v T + v^2 / (2 a) <= d``, ``a`` the axis'
         ``tcp_max_accel`` and ``T`` the control step plus the servo's lag. An object between the
         fingers of a closed hand is held and not capped against.
@@ -401,12 +402,15 @@ class TwinEnv:
         rel = qpos[..., self.object_qpos_idx[:, :3]] - centre[..., None, :]  # (..., n, 3)
         gap = np.abs(rel) - (self._housing_half + self._object_half)  # per-axis separation
         c = self.housing_clearance
-        near = gap < c
-        held = self.objects_held(qpos)
+        a, lag = self.tcp_max_accel, self._stop_delay
         out = np.array(v, dtype=np.float64, copy=True)
+        # an axis counts as overlapping if it does now or will before the TCP could stop: a
+        # diagonal approach brings two axes into overlap within one step
+        closing = np.maximum(0.0, out[..., None, :] * np.sign(rel))  # (..., n, 3) speed towards
+        near = gap - (closing * lag + closing**2 / (2.0 * a)) < c
+        held = self.objects_held(qpos)
         # the speed from which the TCP still stops short of the clearance: it travels on for the
         # control step and the servo's lag (T) before braking at a_max: v T + v^2 / (2 a) <= d
-        a, lag = self.tcp_max_accel, self._stop_delay
         room = -a * lag + np.sqrt((a * lag) ** 2 + 2.0 * a * np.maximum(gap - c, 0.0))  # (..., n, 3)
         for i in range(3):
             others = [j for j in range(3) if j != i]
