@@ -38,6 +38,8 @@ class StateBatch:
         objects_quat: (..., n_obj, 4) [-] object orientations (w, x, y, z).
         objects_linvel: (..., n_obj, 3) [m/s] object linear velocities (world frame).
         tcp_vel: (..., 3) [m/s] TCP velocity.
+        objects_angvel: (..., n_obj, 3) [rad/s] object angular velocities (None where the source
+            does not record them).
     """
 
     tcp: Array
@@ -46,6 +48,7 @@ class StateBatch:
     objects_quat: Array
     objects_linvel: Array
     tcp_vel: Array
+    objects_angvel: Array | None = None
 
     @property
     def shape(self) -> tuple[int, ...]:

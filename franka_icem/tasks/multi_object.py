@@ -64,7 +64,7 @@ class PlacementTask(Task):
         if kind == "staged":
             return staged_reward(states.objects_pos, states.tcp, states.finger_width, episode.goals,
                                  self.staged, objects_linvel=states.objects_linvel,
-                                 obstacles=episode.extras.get("boards"))
+                                 obstacles=episode.extras.get("boards"), objects_angvel=states.objects_angvel)
         cfg = self.redesigned if kind == "redesigned" else self.redesigned_smooth
         return redesigned_reward(states.objects_pos, states.tcp, episode.goals, cfg)
 

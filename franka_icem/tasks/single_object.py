@@ -88,5 +88,6 @@ class SingleObjectTask(Task):
         shaped = -d - self.gripper_weight * reach
         if kind == "careful":
             shaped = shaped - transfer_penalty(states.objects_pos, states.tcp, states.finger_width,
-                                               objects_linvel=states.objects_linvel)
+                                               objects_linvel=states.objects_linvel,
+                                               objects_angvel=states.objects_angvel)
         return np.asarray(shaped)

@@ -93,6 +93,10 @@ class StagedRewardConfig:
         drop_speed: v_d [m/s], downward speed below which a released object costs nothing.
         grip_margin: m_g [m], the fingers grip an object between them while open less than its
             width plus this.
+        tumble_weight: weight [s/rad] of an object's angular speed above ``tumble_speed`` while
+            it is not between the fingers (0 switches the term off).
+        tumble_speed: [rad/s] angular speed below which a free object costs nothing (a block
+            settling or nudged turns slower; a tipped one at 5-15 rad/s).
     """
 
     place_radius: float = 0.02
@@ -116,6 +120,8 @@ class StagedRewardConfig:
     obstacle_clearance: float = 0.01
     drop_weight: float = 4.0
     drop_speed: float = 0.2
+    tumble_weight: float = 0.3
+    tumble_speed: float = 1.0
     grip_margin: float = 0.015
 
     def __post_init__(self) -> None:
@@ -126,7 +132,7 @@ class StagedRewardConfig:
         for name in ("clearance", "clearance_weight", "open_weight", "hand_weight", "hand_clearance",
                      "object_half_size", "push_weight", "push_height", "held_radius", "push_speed",
                      "obstacle_weight", "obstacle_clearance", "drop_weight", "drop_speed",
-                     "grip_margin"):
+                     "grip_margin", "tumble_weight", "tumble_speed"):
             v = getattr(self, name)
             if not (np.isfinite(v) and v >= 0):
                 raise ConfigError(f"StagedRewardConfig.{name} must be >= 0, got {v!r}")
@@ -144,6 +150,7 @@ def staged_reward(
     config: StagedRewardConfig | None = None,
     objects_linvel: Array | None = None,
     obstacles: Array | None = None,
+    objects_angvel: Array | None = None,
 ) -> Array:
     """The staged reward for states of any leading shape ``...``.
 
@@ -157,6 +164,8 @@ def staged_reward(
             neither).
         obstacles: (m, 6) [m] static boxes objects keep clear of: centre (3) and half extents
             (3), axis-aligned (None: no obstacle term).
+        objects_angvel: (..., n, 3) [rad/s] object angular velocities, for the tumble term
+            (None: none).
 
     Returns:
         (...,) reward (higher is better; at most ``open_weight``).
@@ -182,7 +191,7 @@ def staged_reward(
     reach = np.linalg.norm(p - np.asarray(tcp)[..., None, :], axis=-1)
     opening = np.clip(np.asarray(finger_width) / cfg.max_width, 0.0, 1.0)
     total = np.sum(progress, axis=-1) - np.sum(active * reach, axis=-1) + cfg.open_weight * g_all * opening
-    total = total - transfer_penalty(p, tcp, finger_width, cfg, objects_linvel)
+    total = total - transfer_penalty(p, tcp, finger_width, cfg, objects_linvel, objects_angvel)
     if cfg.obstacle_weight > 0.0 and obstacles is not None and len(obstacles):
         boxes = np.asarray(obstacles, dtype=np.float64).reshape(-1, 6)
         grow = np.array([cfg.obstacle_clearance, cfg.obstacle_clearance, 0.0])
@@ -199,14 +208,17 @@ def transfer_penalty(
     finger_width: Array,
     config: StagedRewardConfig | None = None,
     objects_linvel: Array | None = None,
+    objects_angvel: Array | None = None,
 ) -> Array:
     """The staged reward's three terms that make a plan transfer to the FR3, as a penalty >= 0.
 
     The hand body keeps ``hand_clearance`` from every object (``hand_weight``); objects do not
     slide over the table faster than ``push_speed`` unless they are between the fingers
     (``push_weight``); objects the closed fingers do not grip do not fall faster than
-    ``drop_speed`` (``drop_weight``). Used by :func:`staged_reward` and by the one-object tasks'
-    ``careful`` reward.
+    ``drop_speed`` (``drop_weight``); objects that are not between the fingers do not turn faster
+    than ``tumble_speed`` (``tumble_weight``: a finger that lands on a block's edge tips it over,
+    and the tumbling block rises into the hand housing, stack seeds 0 and 1). Used by
+    :func:`staged_reward` and by the one-object tasks' ``careful`` reward.
 
     Args:
         objects_pos: (..., n, 3) [m] object centres.
@@ -214,6 +226,7 @@ def transfer_penalty(
         finger_width: (...,) [m] finger opening.
         config: parameters.
         objects_linvel: (..., n, 3) [m/s] object velocities (None: no push and drop terms).
+        objects_angvel: (..., n, 3) [rad/s] object angular velocities (None: no tumble term).
 
     Returns:
         (...,) the penalty (subtract it from a reward).
@@ -240,4 +253,8 @@ def transfer_penalty(
                                - np.asarray(finger_width)[..., None]) / cfg.gate_width)
             falling = np.maximum(0.0, -v[..., 2] - cfg.drop_speed)
             total = total + cfg.drop_weight * np.sum(falling * (1.0 - held * closed), axis=-1)
+    if objects_angvel is not None and cfg.tumble_weight > 0.0:
+        spin = np.linalg.norm(np.asarray(objects_angvel, dtype=np.float64), axis=-1)
+        free = 1.0 - _sigmoid((cfg.held_radius - reach) / cfg.gate_width)
+        total = total + cfg.tumble_weight * np.sum(np.maximum(0.0, spin - cfg.tumble_speed) * free, axis=-1)
     return total

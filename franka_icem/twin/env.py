@@ -477,6 +477,7 @@ class TwinEnv:
             objects_quat=qpos[..., self.object_qpos_idx[:, 3:]],
             objects_linvel=qvel[..., self.object_dof_idx[:, :3]],
             tcp_vel=qvel[..., self.slide_dof_idx],
+            objects_angvel=qvel[..., self.object_dof_idx[:, 3:]],
         )
 
     # -- scoring shortcuts ----------------------------------------------------------------------
