@@ -365,3 +365,28 @@ def test_the_housing_keeps_its_clearance_from_free_objects(env: TwinEnv) -> None
     assert env.housing_brake(q, v)[2] == -0.5
     q[env.finger_qpos_idx] = 0.04  # open: the block is free, and the housing is at its clearance
     assert env.housing_brake(q, v)[2] > -0.1
+
+
+def test_the_hand_sets_objects_down_and_does_not_drop_them(env: TwinEnv) -> None:
+    """release_height: an open command is ignored while a held block hangs more than 10 mm above
+    its support (table, another block, a board), and obeyed once it rests on it."""
+    ep = env.reset(0)
+    d = env.data
+    q = d.qpos.copy()
+    block = ep.object_start[0, :3].copy()
+    q[env.finger_qpos_idx] = 0.024  # closed on the block
+    c = d.ctrl.copy()
+    c[env.gripper_ctrl_idx] = 0.0  # the hand's last command: closed
+    open_ = np.array([0.0, 0.0, 0.0, 1.0])
+    for lift, obeyed in ((0.0, True), (0.008, True), (0.03, False)):
+        q[env.object_qpos_idx[0, :3]] = block + np.array([0.0, 0.0, lift])
+        q[env.slide_qpos_idx] = block + np.array([0.0, 0.0, lift])
+        assert env.objects_held(q)[0]
+        assert env.held_objects_supported(q) == obeyed
+        width = env.action_to_ctrl(q, d.qvel, c, open_)[env.gripper_ctrl_idx]
+        assert width == (0.08 if obeyed else 0.0), lift
+    # on top of the other block counts as supported
+    other = ep.object_start[1, :3]
+    q[env.object_qpos_idx[0, :3]] = other + np.array([0.0, 0.0, 0.052])
+    q[env.slide_qpos_idx] = q[env.object_qpos_idx[0, :3]]
+    assert env.held_objects_supported(q)

@@ -143,6 +143,11 @@ class PhysicsConfig:
         grasp_needs_object: a close command reaches the fingers only while an object lies
             between them (``binary`` mode with objects): the plan never makes a hand call that
             grasps nothing, so its trajectory has none.
+        release_height: [m] an opening command reaches the fingers only while every object they
+            hold rests within this of a support below it (the table, another object's top, a
+            shelf board): the twin sets objects down and does not drop them, since where a
+            dropped block lands is not reproducible (a stack plan released the upper block 26 mm
+            above the tower; it landed in the twin and fell off on the FR3). 0 switches it off.
         housing_clearance: [m] with ``tcp_limits``, the commanded velocity never brings the hand
             housing (its collision box) closer than this to an object the hand does not hold:
             towards an object, along an axis where the two boxes overlap in the other two, the
@@ -175,6 +180,7 @@ class PhysicsConfig:
     tcp_max_accel: Vec3 = DEFAULT_TCP_MAX_ACCEL
     grasp_needs_object: bool = True
     housing_clearance: float = 0.008
+    release_height: float = 0.01
 
     @property
     def control_dt(self) -> float:
@@ -631,6 +637,7 @@ def _read_physics(t: _Table | None) -> PhysicsConfig:
                                    unit="m/s^2")) or DEFAULT_TCP_MAX_ACCEL,
         grasp_needs_object=t.boolean("grasp_needs_object", True),
         housing_clearance=t.number("housing_clearance", 0.008, lo=0.0, hi=0.05, unit="m"),
+        release_height=t.number("release_height", 0.01, lo=0.0, hi=0.5, unit="m"),
     )
     t.finish()
     return cfg

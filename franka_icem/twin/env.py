@@ -135,6 +135,9 @@ class TwinEnv:
         # pushing tasks may touch their objects with the whole hand (contact_rules)
         braked = self.tcp_limits and n_obj > 0 and task.name not in PUSHING_TASKS
         self.housing_clearance = cfg.physics.housing_clearance if braked else 0.0
+        self.release_height = cfg.physics.release_height if self.gripper_binary and n_obj else 0.0
+        layers = cfg.shelf.layers if cfg.shelf is not None else ()
+        self._boards = [(b.center[0], b.center[1], 0.5 * b.size[0], 0.5 * b.size[1], b.top_z) for b in layers]
         ph = cfg.physics
         self._stop_delay = ph.control_dt + 2.0 * ph.tcp_damping_ratio / ph.tcp_bandwidth
         """[s] how long a commanded velocity goes on moving the TCP: the control step plus the
@@ -324,6 +327,9 @@ class TwinEnv:
         if self.grasp_needs_object:
             closing = (width < previous) & ~self.object_between_fingers(qpos)
             width = np.where(closing, previous, width)
+        if self.release_height > 0.0:
+            opening = (width > previous) & ~self.held_objects_supported(qpos)
+            width = np.where(opening, previous, width)
         hold = np.zeros(lead, dtype=bool)
         busy = np.zeros(lead, dtype=bool)
         if self.gripper_blocking:
@@ -422,6 +428,38 @@ class TwinEnv:
             neg_cap = np.min(np.where(towards < 0, cap, np.inf), axis=-1)
             out[..., i] = np.clip(out[..., i], -neg_cap, pos_cap)
         return out
+
+    def held_objects_supported(self, qpos: Array) -> NDArray[np.bool_]:
+        """Whether every object the hand holds rests within ``release_height`` of a support.
+
+        A support under object k: the table top, the top of another object whose footprint
+        overlaps k's, a shelf board under k's centre (boxes axis-aligned, start orientation).
+
+        Args:
+            qpos: (..., nq).
+
+        Returns:
+            (...,) bool (True where the hand holds nothing).
+        """
+        qpos = np.asarray(qpos, dtype=np.float64)
+        held = self.objects_held(qpos)  # (..., n)
+        pos = qpos[..., self.object_qpos_idx[:, :3]]  # (..., n, 3)
+        half = self._object_half
+        bottom = pos[..., 2] - half[:, 2]
+        support = np.full(bottom.shape, self.cfg.table.top_z)
+        n = self.cfg.n_objects
+        for j in range(n):  # other objects' tops under each object
+            top_j = pos[..., j, 2] + half[j, 2]  # (...,)
+            over = np.all(np.abs(pos[..., :2] - pos[..., j, None, :2]) < half[:, :2] + half[j, :2], axis=-1)
+            below = top_j[..., None] <= bottom + 1e-3
+            candidate = np.where(over & below & (np.arange(n) != j), top_j[..., None], -np.inf)
+            support = np.maximum(support, candidate)
+        for board in self._boards:  # (cx, cy, hx, hy, top)
+            inside = ((np.abs(pos[..., 0] - board[0]) <= board[2])
+                      & (np.abs(pos[..., 1] - board[1]) <= board[3]) & (board[4] <= bottom + 1e-3))
+            support = np.where(inside, np.maximum(support, board[4]), support)
+        resting = bottom - support <= self.release_height
+        return np.asarray(np.all(resting | ~held, axis=-1))
 
     def objects_held(self, qpos: Array) -> NDArray[np.bool_]:
         """(..., n_objects) objects between the fingers of a hand that is not fully open."""
