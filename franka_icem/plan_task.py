@@ -202,7 +202,7 @@ def twin_workspace(cfg: TwinConfig) -> dict[str, Any]:
     motion: dict[str, Any] = {}
     if ph.tcp_limits:
         motion = {"tcp_max_speed": list(ph.tcp_max_speed), "tcp_max_accel": list(ph.tcp_max_accel),
-                  "tcp_mass": list(ph.tcp_mass)}
+                  "tcp_mass": list(ph.tcp_mass), "tcp_force": list(ph.tcp_force)}
     return {
         **motion,
         "action_scale": cfg.physics.action_scale,

@@ -190,7 +190,8 @@ def test_twin_hand_is_the_fr3_model_hand_with_twin_gains() -> None:
     old = compile_spec(build_twin_spec(servo))
     proto = old.actuator("twin_z")
     assert proto.gainprm[0] == 2000.0 and proto.biasprm[2] == -100.0
-    assert slide.forcerange.tolist() == [-60.0, 60.0]
+    assert slide.forcerange.tolist() == [-ph.tcp_force[2], ph.tcp_force[2]]
+    assert proto.forcerange.tolist() == [-60.0, 60.0]
 
 
 def test_workspace_floor_keeps_the_fingers_clear_of_the_table() -> None:

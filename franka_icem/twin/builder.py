@@ -309,7 +309,8 @@ def build_twin_spec(cfg: TwinConfig) -> mujoco.MjSpec:
             act.set_to_position(kp=ph.slide_kp, kv=ph.slide_kv)
             act.ctrlrange = [lo[i], hi[i]]
         act.ctrllimited = mujoco.mjtLimited.mjLIMITED_TRUE
-        act.forcerange = [-ph.slide_force, ph.slide_force]
+        force = ph.tcp_force[i] if ph.tcp_limits else ph.slide_force
+        act.forcerange = [-force, force]
         act.forcelimited = mujoco.mjtLimited.mjLIMITED_TRUE
     for k in (1, 2):
         finger = spec.joint(f"fr3_finger_joint{k}")

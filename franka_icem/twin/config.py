@@ -137,6 +137,12 @@ class PhysicsConfig:
             (110 rad/s, zeta 1.1) the TCP follows its target with a time constant of about
             14 ms and lags it by 0.02 s times its speed.
         tcp_damping_ratio: damping ratio zeta of those servos.
+        tcp_force: (3,) [N] force limits of those servos along x, y, z (``tcp_limits``; the
+            prototype's servo uses ``slide_force``): enough to move the FR3-heavy hand at its
+            acceleration bounds with a lifted block (x 5.8 N, y 7.2 N, z 19.5 N + 1 N), not more,
+            so the twin does not press on a block or the table harder than the FR3's wrist can
+            (12 Nm at joints 5-7; a stack plan that pressed with the prototype's 60 N saturated
+            joint 6 on the FR3 replay).
         tcp_max_speed: (3,) [m/s] semi-axes along base x, y, z of the TCP speed bound.
         tcp_max_accel: (3,) [m/s^2] semi-axes of the bound on the change of commanded velocity
             per control step, divided by ``control_dt``.
@@ -176,6 +182,7 @@ class PhysicsConfig:
     tcp_mass: Vec3 = DEFAULT_TCP_MASS
     tcp_bandwidth: float = 110.0
     tcp_damping_ratio: float = 1.1
+    tcp_force: Vec3 = (15.0, 15.0, 30.0)
     tcp_max_speed: Vec3 = DEFAULT_TCP_MAX_SPEED
     tcp_max_accel: Vec3 = DEFAULT_TCP_MAX_ACCEL
     grasp_needs_object: bool = True
@@ -631,6 +638,8 @@ def _read_physics(t: _Table | None) -> PhysicsConfig:
         or DEFAULT_TCP_MASS,
         tcp_bandwidth=t.number("tcp_bandwidth", 110.0, lo=1.0, hi=2000.0, unit="rad/s"),
         tcp_damping_ratio=t.number("tcp_damping_ratio", 1.1, lo=0.1, hi=10.0),
+        tcp_force=_v3(t.vector("tcp_force", 3, required=False, lo=0.0, hi=1000.0, lo_open=True, unit="N"))
+        or (15.0, 15.0, 30.0),
         tcp_max_speed=_v3(t.vector("tcp_max_speed", 3, required=False, lo=0.0, hi=3.0, lo_open=True,
                                    unit="m/s")) or DEFAULT_TCP_MAX_SPEED,
         tcp_max_accel=_v3(t.vector("tcp_max_accel", 3, required=False, lo=0.0, hi=9.0, lo_open=True,
