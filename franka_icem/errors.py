@@ -8,10 +8,13 @@ from __future__ import annotations
 
 __all__ = [
     "ConfigError",
+    "ExecutionError",
+    "ExecutionRefused",
     "FrankaIcemError",
     "IKError",
     "ModelError",
     "PlanningError",
+    "RobotUnavailable",
     "TimeParameterizationError",
     "TrajectoryFormatError",
     "ValidationFailed",
@@ -52,3 +55,15 @@ class ValidationFailed(FrankaIcemError):
     def __init__(self, message: str, report: object | None = None) -> None:
         super().__init__(message)
         self.report = report
+
+
+class ExecutionError(FrankaIcemError):
+    """Running a trajectory on a robot cannot start or went wrong before the arm moved."""
+
+
+class ExecutionRefused(ExecutionError, ValueError):
+    """A pre-flight check refuses the run (no valid manifest, start pose, bad option)."""
+
+
+class RobotUnavailable(ExecutionError):
+    """The robot client (franky) is not installed or the robot cannot be reached."""
