@@ -55,7 +55,8 @@ def execute(
         return bool(typer.confirm(question, default=False))
 
     try:
-        report = execute_trajectory(trajectory, cfg, confirm=confirm, log_path=log)
+        report = execute_trajectory(trajectory, cfg, confirm=confirm, log_path=log,
+                                    progress=lambda line: console.print(escape(line), highlight=False))
     except KeyboardInterrupt:
         err_console.print("[bold red]interrupted[/] before any motion started; nothing moved")
         raise typer.Exit(code=EXIT_INTERRUPTED) from None

@@ -40,6 +40,8 @@ Array = NDArray[np.float64]
 
 POLL_PERIOD = 0.002
 """[s] how often the calling thread looks at a running motion."""
+STOP_SAMPLES = 10
+"""Robot states logged (5 ms apart) after a stop motion has ended."""
 
 
 def import_franky() -> Any:
@@ -201,7 +203,8 @@ class FrankyLink:
             return {}
 
     # -- motions --------------------------------------------------------------------------------
-    def _run(self, motion: Any, rec: _Recorder, stop_motion: Callable[[], Any], end_rel: float,
+    def _run(self, motion: Any, rec: _Recorder, stop_motion: Callable[[], Any],
+             end_motion: Callable[[], Any], end_rel: float,
              q_end: Array | None, settle_tol: float, settle_vel: float, settle_timeout: float,
              in_motion_settle: bool) -> MotionRecord:
         """Start ``motion`` and poll it; see :class:`MotionRecord` for what comes back."""
@@ -232,7 +235,7 @@ class FrankyLink:
                 if at_rest or time.monotonic() - t_end_wall > settle_timeout:
                     settled, settle_time = bool(at_rest), rel - end_rel
                     stop_index = rec.n
-                    robot.move(stop_motion(), asynchronous=True)
+                    robot.move(end_motion(), asynchronous=True)
                     break
         except KeyboardInterrupt:
             interrupted = True
@@ -245,11 +248,21 @@ class FrankyLink:
         except Exception as exc:
             error = _one_line(exc)
         error = self._join(error, interrupted)
+        if stop_index >= 0:  # the stop motion runs without our callback: sample the arm at rest
+            for _ in range(STOP_SAMPLES):
+                s = robot.state
+                rec.add(float(s.time.to_sec()), float("nan"), None, np.asarray(s.q), np.asarray(s.q),
+                        np.asarray(s.dq))
+                time.sleep(0.005)
         q_f, dq_f = self.joint_state()
         if not in_motion_settle and q_end is not None and error is None and not interrupted:
             settled, settle_time, q_f, dq_f = self._settle_idle(q_end, settle_tol, settle_vel, settle_timeout)
         n = rec.n
-        end_index = int(np.searchsorted(rec.rel[:n], end_rel - 1e-9)) if n else 0
+        rels = rec.rel[:n]
+        m = int(np.sum(np.isfinite(rels)))
+        end_index = int(np.searchsorted(rels[:m], end_rel - 1e-9)) if m else n
+        if end_index >= m:  # never reached the last sample
+            end_index = n
         return MotionRecord(
             t=rec.t[:n].copy(), rel=rec.rel[:n].copy(), q_ref=rec.q_ref[:n].copy(),
             q_cmd=rec.q_cmd[:n].copy(), q=rec.q[:n].copy(), dq=rec.dq[:n].copy(),
@@ -298,7 +311,8 @@ class FrankyLink:
             rec.add(state.time.to_sec(), rel.to_sec(), None, state.q_d, state.q, state.dq)
 
         motion.register_callback(callback)
-        return self._run(motion, rec, fr.JointStopMotion, 0.0, np.asarray(q_target), settle_tol,
+        return self._run(motion, rec, fr.JointStopMotion, fr.JointStopMotion, 0.0, np.asarray(q_target),
+                         settle_tol,
                          settle_vel, settle_timeout, in_motion_settle=False)
 
     def stream_segment(self, ref: SegmentReference, stiffness: Array, settle_tol: float, settle_vel: float,
@@ -323,8 +337,15 @@ class FrankyLink:
             motion.set_reference(JointReference(q=Q[nxt], dq=DQ[nxt], tau_ff=model.mass(state) @ DDQ[nxt]))
 
         motion.register_callback(callback)
-        return self._run(motion, rec, fr.TorqueStopMotion, ref.duration, Q[-1], settle_tol, settle_vel,
-                         settle_timeout, in_motion_settle=True)
+
+        def end_motion() -> Any:
+            # the arm is at rest at the last sample: end the torque loop at once, without the
+            # damping-only ramp (under a payload the controller does not know, the arm would sag)
+            return fr.TorqueStopMotion(ramp_duration=0.0, velocity_epsilon=2.0 * settle_vel,
+                                       max_duration=0.05)
+
+        return self._run(motion, rec, fr.TorqueStopMotion, end_motion, ref.duration, Q[-1], settle_tol,
+                         settle_vel, settle_timeout, in_motion_settle=True)
 
     def waypoint_segment(self, ref: SegmentReference, step: int, settle_tol: float, settle_vel: float,
                          settle_timeout: float) -> MotionRecord:
@@ -349,7 +370,8 @@ class FrankyLink:
             rec.add(state.time.to_sec(), t_rel, Q[k], state.q_d, state.q, state.dq)
 
         motion.register_callback(callback)
-        return self._run(motion, rec, fr.JointStopMotion, ref.duration, Q[-1], settle_tol, settle_vel,
+        return self._run(motion, rec, fr.JointStopMotion, fr.JointStopMotion, ref.duration, Q[-1],
+                         settle_tol, settle_vel,
                          settle_timeout, in_motion_settle=False)
 
     # -- hand -----------------------------------------------------------------------------------

@@ -61,6 +61,12 @@ def _blocks(rec: MotionRecord, segment: int, t0: float, phase: str) -> list[Samp
     return out
 
 
+def _last_rel(rec: MotionRecord) -> float:
+    """[s] the motion's last commanded time (0 when it never ran)."""
+    finite = rec.rel[np.isfinite(rec.rel)]
+    return float(finite[-1]) if finite.size else 0.0
+
+
 def _segment_result(index: int, rec: MotionRecord, file_duration: float, q_end: Array) -> SegmentResult:
     m = min(rec.end_index + 1, rec.stop_index, rec.t.size)
     err = rec.q[:m] - rec.q_ref[:m]
@@ -71,8 +77,7 @@ def _segment_result(index: int, rec: MotionRecord, file_duration: float, q_end: 
     else:
         tmax = trms = cmax = np.zeros(7)
     completed = not rec.interrupted and rec.error is None and rec.end_index < rec.t.size
-    reached = float(rec.rel[rec.end_index]) if rec.end_index < rec.t.size else (
-        float(rec.rel[-1]) if rec.t.size else 0.0)
+    reached = float(rec.rel[rec.end_index]) if rec.end_index < rec.t.size else _last_rel(rec)
     settle = rec.settle_time if np.isfinite(rec.settle_time) else 0.0
     return SegmentResult(
         index=index, file_duration=file_duration, executed_duration=reached + settle,
@@ -97,6 +102,7 @@ def execute_trajectory(
     config: ExecuteConfig,
     confirm: Callable[[str], bool] | None = None,
     log_path: str | Path | None = None,
+    progress: Callable[[str], None] | None = None,
 ) -> ExecutionReport:
     """Run a validated trajectory file on the FR3 at ``config.host``.
 
@@ -106,6 +112,7 @@ def execute_trajectory(
         confirm: asked before moving to the trajectory's start when the robot is elsewhere;
             None refuses unless ``config.assume_yes``.
         log_path: write the CSV log there (also when the run fails or is interrupted).
+        progress: called with a line before each motion and hand call.
 
     Returns:
         The report (its ``status`` says whether the run completed).
@@ -115,6 +122,12 @@ def execute_trajectory(
         RobotUnavailable: franky is missing or the robot cannot be reached.
     """
     cfg = config
+
+    def say(text: str) -> None:
+        logger.info(text)
+        if progress is not None:
+            progress(text)
+
     pre = check_trajectory_file(path, force=cfg.force)
     traj = pre.trajectory
     log = ExecutionLog()
@@ -159,7 +172,7 @@ def execute_trajectory(
             warnings.append(f"not at the start ({offset.describe()}); a run would move there first "
                             "after confirmation")
         elif cfg.assume_yes or (confirm is not None and confirm(question)):
-            logger.info("moving to the trajectory's start")
+            say(f"moving to the trajectory's start ({offset.describe()})")
             rec = link.move_to(traj.start_q, cfg.approach_speed, cfg.start_tolerance / 2,
                                cfg.settle_velocity, cfg.settle_timeout + 5.0)
             for b in _blocks(rec, -1, t_run0, "approach"):
@@ -191,6 +204,7 @@ def execute_trajectory(
     t_first = link.time()
     for i, seg in enumerate(traj.segments):
         ref = segment_reference(seg, f)
+        say(f"segment {i}/{len(traj.segments)}: {ref.duration:.3f} s ({cfg.motion})")
         if cfg.motion == "stream":
             rec = link.stream_segment(ref, np.asarray(cfg.stiffness), cfg.settle_tolerance,
                                       cfg.settle_velocity, cfg.settle_timeout)
@@ -201,7 +215,7 @@ def execute_trajectory(
             log.add_block(b)
         result = _segment_result(i, rec, ref.duration, seg.q[-1])
         segments.append(result)
-        where = (f"segment {i} at t = {float(rec.rel[-1]) if rec.rel.size else 0.0:.3f} s "
+        where = (f"segment {i} at t = {_last_rel(rec):.3f} s "
                  f"of {ref.duration:.3f} s")
         if rec.interrupted:
             return finish("interrupted", f"Ctrl-C during {where}; the arm was stopped with a stop motion",
@@ -215,6 +229,7 @@ def execute_trajectory(
         if i >= len(traj.gripper_actions):
             continue
         action = traj.gripper_actions[i]
+        say(f"hand call {i}: {action.kind} to {1e3 * action.width:.1f} mm")
         t_call = link.time()
         call = link.hand_call(action, action.duration / f + cfg.hand_timeout)
         h = HandResult(index=i, after_segment=i, kind=action.kind, width=action.width, speed=action.speed,
