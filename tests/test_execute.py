@@ -309,7 +309,7 @@ def test_failed_grasp_stops_cleanly_at_rest(exported: Path, tmp_path: Path,
     report = execute_trajectory(bad, ExecuteConfig(host=HOST), log_path=tmp_path / "bad.csv")
     assert report.status == "hand_failed", report.summary_lines()
     assert "hand call 1 (grasp) after segment 1 failed" in report.message
-    assert report.at_rest
+    assert report.at_rest, report.final_speed
     assert len(report.segments) == 2 and report.segments[-1].settled
     failed = report.hand[-1]
     assert not failed.ok and failed.measured_width > 0.04  # stopped on the cube
@@ -346,6 +346,9 @@ def test_ctrl_c_during_a_segment_ends_at_rest(exported: Path, tmp_path: Path,
     seg = report["segments"][-1]
     assert seg["index"] == 1 and not seg["completed"]
     rows = _log_rows(log)
-    stop = [r for r in rows if r["kind"] == "sample" and r["segment"] == "1"]
-    last_dq = np.array([float(stop[-1][f"fr3_joint{j}_vel"]) for j in range(1, 8)])
-    assert np.max(np.abs(last_dq)) < 0.05
+    stop = [r for r in rows if r["kind"] == "sample" and r["phase"] == "stop" and r["segment"] == "1"]
+    assert len(stop) >= 5
+    # at rest after the stop motion: the last 5 readings (20 ms) within 0.5 mrad of each other
+    # (franky-sim's idle servo chatters on joint 7 at +-0.08 rad/s with a 0.1 mrad amplitude)
+    q = np.array([[float(r[f"fr3_joint{j}"]) for j in range(1, 8)] for r in stop[-5:]])
+    assert np.max(np.ptp(q, axis=0)) < 5e-4

@@ -400,8 +400,10 @@ class FrankyLink:
                 logger.warning("stopping the hand failed: %s", _one_line(exc))
             return HandCall(False, float(g.width), bool(g.is_grasped), time.monotonic() - t0,
                             "interrupted (hand stopped)", interrupted=True)
-        except Exception as exc:
-            return HandCall(False, float(g.width), bool(g.is_grasped), time.monotonic() - t0, _one_line(exc))
+        except Exception as exc:  # franky raises CommandException when the hand reports a failure
+            ok, failure = False, _one_line(exc)
+        else:
+            failure = ""
         width = float(g.width)
         message = ""
         if not ok:
@@ -411,4 +413,6 @@ class FrankyLink:
                            f"{1e3 * (action.width + action.epsilon_outer):.1f} mm")
             else:
                 message = f"move to {1e3 * action.width:.1f} mm failed (at {1e3 * width:.1f} mm)"
+            if failure:
+                message += f" ({failure})"
         return HandCall(ok, width, bool(g.is_grasped), time.monotonic() - t0, message)

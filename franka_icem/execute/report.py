@@ -115,8 +115,9 @@ class ExecutionReport:
             factor.
         executed_arm_duration: [s] sum of the segments' executed durations.
         executed_duration: [s] robot time from the first segment's start to the end of the run.
-        at_rest: whether the arm was at rest when the run ended (joint speeds below the settle
-            velocity).
+        at_rest: whether the arm was at rest when the run ended (``final_speed`` below 0.02 rad/s).
+        final_speed: [rad/s] the largest joint displacement over about 20 ms at the end of the run,
+            divided by that time.
         log_path: where the CSV log was written (None when not asked for).
     """
 
@@ -136,6 +137,7 @@ class ExecutionReport:
     executed_arm_duration: float = 0.0
     executed_duration: float = 0.0
     at_rest: bool = True
+    final_speed: float = 0.0
     log_path: Path | None = None
     extra: dict[str, Any] = field(default_factory=dict)
 
@@ -223,5 +225,6 @@ class ExecutionReport:
             "arm_duration_stretch": self.arm_duration_stretch, "duration_stretch": self.duration_stretch,
             "tracking_max": self.tracking_max.tolist(), "tracking_rms": self.tracking_rms.tolist(),
             "final_error_max": self.final_error_max.tolist(), "at_rest": self.at_rest,
+            "final_speed": self.final_speed,
             "log_path": None if self.log_path is None else str(self.log_path), "extra": self.extra,
         }

@@ -19,6 +19,7 @@ Everything the robot reported goes into an :class:`~franka_icem.execute.log.Exec
 from __future__ import annotations
 
 import logging
+import time
 from collections.abc import Callable
 from pathlib import Path
 
@@ -45,6 +46,10 @@ HAND_WIDTH_WARNING = 0.005
 """[m] warn when the hand's opening differs this much from the file's initial width."""
 MOVING_VELOCITY = 0.05
 """[rad/s] a robot faster than this on any joint is moving: refuse to start."""
+REST_VELOCITY = 0.02
+"""[rad/s] the arm is at rest at the end of a run when no joint moved more than this times the
+time of :data:`REST_SAMPLES` readings 2 ms apart."""
+REST_SAMPLES = 10
 
 
 def _blocks(rec: MotionRecord, segment: int, t0: float, phase: str) -> list[SampleBlock]:
@@ -149,7 +154,14 @@ def execute_trajectory(
 
     def finish(status: ExecutionStatus, message: str, segments: list[SegmentResult],
                hand: list[HandResult], t_first: float | None) -> ExecutionReport:
-        _, dq = link.joint_state()
+        # the arm's mean speed over about 20 ms from its displacement, not one velocity reading
+        # (franky-sim's idle servo chatters on joint 7 at +-0.08 rad/s with a 0.1 mrad amplitude)
+        t_a, samples = time.monotonic(), []
+        for _ in range(REST_SAMPLES):
+            samples.append(link.joint_state()[0])
+            time.sleep(0.002)
+        span = np.ptp(np.stack(samples), axis=0)
+        speed = float(np.max(span) / max(time.monotonic() - t_a, 1e-3))
         t_end = link.time()
         log.add_note(t_end - t_run0, f"{status}: {message}")
         report = ExecutionReport(
@@ -157,7 +169,7 @@ def execute_trajectory(
             hand=tuple(hand), warnings=tuple(warnings),
             executed_arm_duration=sum(s.executed_duration for s in segments),
             executed_duration=0.0 if t_first is None else t_end - t_first,
-            at_rest=bool(np.max(np.abs(dq)) < max(cfg.settle_velocity, 0.02)),
+            at_rest=speed < REST_VELOCITY, final_speed=speed,
             log_path=None if log_path is None else Path(log_path),
             extra={"franky": link.versions(), "log_samples": log.num_samples}, **common,  # type: ignore[arg-type]
         )
