@@ -8,11 +8,14 @@ from __future__ import annotations
 
 __all__ = [
     "ConfigError",
+    "ExecutionError",
+    "ExecutionRefused",
     "FrankaIcemError",
     "IKError",
     "ModelError",
     "OutputFileError",
     "PlanningError",
+    "RobotUnavailable",
     "TimeParameterizationError",
     "TrajectoryFormatError",
     "ValidationFailed",
@@ -57,3 +60,15 @@ class ValidationFailed(FrankaIcemError):
     def __init__(self, message: str, report: object | None = None) -> None:
         super().__init__(message)
         self.report = report
+
+
+class ExecutionError(FrankaIcemError):
+    """Running a trajectory on a robot cannot start or went wrong before the arm moved."""
+
+
+class ExecutionRefused(ExecutionError, ValueError):
+    """A pre-flight check refuses the run (no valid manifest, start pose, bad option)."""
+
+
+class RobotUnavailable(ExecutionError):
+    """The robot client (franky) is not installed or the robot cannot be reached."""
