@@ -79,7 +79,7 @@ class TaskDefaults:
 
 TASK_DEFAULTS: dict[str, TaskDefaults] = {
     "reach": TaskDefaults("icem", "dense", None, PlannerConfig(horizon=15)),
-    "push": TaskDefaults("icem", "dense", None, PlannerConfig()),
+    "push": TaskDefaults("icem", "flat", None, PlannerConfig()),
     "slide": TaskDefaults("icem-tl", "dense", "push", PlannerConfig(elites=10)),
     "pick_and_place": TaskDefaults("icem", "careful", None, PlannerConfig()),
     "stack": TaskDefaults("icem-tl", "staged", "pick_and_place", PlannerConfig(elites=20), 250),

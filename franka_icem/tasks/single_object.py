@@ -33,6 +33,10 @@ class SingleObjectTask(Task):
         ``sparse``: 0 on success, else -1.
         ``shaped``: ``dense - gripper_weight * |p_tcp - p_obj|``, which tells a planner where the
         object is before it moves.
+        ``flat`` (push's default): ``dense`` minus what lifts or tips the object
+        (:meth:`_unflat`): a block that climbs onto the fingers or tumbles while pushed ends
+        5-13 cm off on the FR3 (push seeds 6-9 of the sweep: blocks 10-18 mm high and turned
+        98-180 degrees in the twin; every plan that kept them under 4 mm passed).
         ``careful``: ``shaped`` minus the staged reward's FR3 terms
         (:func:`~franka_icem.tasks.staged_reward.transfer_penalty`: the hand body keeps its
         clearance, the object is not pushed over the table or dropped), so a plan grasps and
@@ -40,8 +44,16 @@ class SingleObjectTask(Task):
     """
 
     n_objects: ClassVar[int] = 1
-    reward_kinds: ClassVar[tuple[str, ...]] = ("dense", "sparse", "shaped", "careful")
+    reward_kinds: ClassVar[tuple[str, ...]] = ("dense", "sparse", "shaped", "careful", "flat")
     gripper_weight: ClassVar[float] = 0.5
+    lift_weight: ClassVar[float] = 20.0
+    """[1/m] weight of the object's lift above its resting height (``flat`` reward)."""
+    flat_slack: ClassVar[float] = 0.002
+    """[m] lift that costs nothing (the contact's give)."""
+    tip_weight: ClassVar[float] = 0.3
+    """[s/rad] weight of the object's tipping speed (``flat`` reward)."""
+    tip_speed: ClassVar[float] = 1.0
+    """[rad/s] tipping speed that costs nothing."""
     goals_in_workspace: ClassVar[bool] = True
     """Whether goals must lie inside the gripper's xy workspace (not so for slide)."""
 
@@ -84,6 +96,8 @@ class SingleObjectTask(Task):
         d = np.linalg.norm(states.objects_pos[..., 0, :] - episode.goals[0], axis=-1)
         if kind == "dense":
             return -d
+        if kind == "flat":
+            return np.asarray(-d - self._unflat(states, episode))
         reach = np.linalg.norm(states.tcp - states.objects_pos[..., 0, :], axis=-1)
         shaped = -d - self.gripper_weight * reach
         if kind == "careful":
@@ -91,3 +105,15 @@ class SingleObjectTask(Task):
                                                objects_linvel=states.objects_linvel,
                                                objects_angvel=states.objects_angvel)
         return np.asarray(shaped)
+
+    def _unflat(self, states: StateBatch, episode: Episode) -> Array:
+        """How far the object leaves the table: its centre above its resting height (beyond
+        ``flat_slack``) times ``lift_weight`` plus its tipping speed (angular speed about the
+        horizontal axes beyond ``tip_speed``) times ``tip_weight``."""
+        rest = episode.object_start[0, 2]
+        lift = np.maximum(0.0, states.objects_pos[..., 0, 2] - rest - self.flat_slack)
+        penalty = self.lift_weight * lift
+        if states.objects_angvel is not None:
+            tip = np.linalg.norm(states.objects_angvel[..., 0, :2], axis=-1)
+            penalty = penalty + self.tip_weight * np.maximum(0.0, tip - self.tip_speed)
+        return np.asarray(penalty)
