@@ -12,7 +12,6 @@ from collections.abc import Callable
 from functools import wraps
 from typing import Any, TypeVar
 
-import click
 import typer
 from rich.console import Console
 
@@ -45,7 +44,7 @@ def one_line(text: object) -> str:
 
 def print_error(message: object, prefix: str = "error") -> None:
     """Print ``PREFIX: MESSAGE`` to stderr as one plain line (no markup, no wrapping)."""
-    click.echo(f"{prefix}: {one_line(message)}", err=True)
+    print(f"{prefix}: {one_line(message)}", file=sys.stderr, flush=True)
 
 
 def _os_error_message(exc: OSError) -> str:
