@@ -233,7 +233,7 @@ class TwinEnv:
         Args:
             action: (4,) in [-1, 1] (values outside are clipped).
             after_substep: called with :attr:`data` after every physics step (e.g. a
-                :class:`~franka_icem.twin.clearance.HandClearanceMonitor`'s update).
+                :class:`~franka_icem.twin.contact_monitor.ContactMonitor`'s update).
 
         Returns:
             The state after the step (leading shape ``()``).
