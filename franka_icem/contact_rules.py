@@ -8,7 +8,7 @@ twin is not failed later for a contact or a clearance the twin allowed:
   geometry at every 1 kHz sample (``ValidationConfig.obstacle_clearance``), the IK keeps it from
   static geometry (``IKConfig.collision_margin``), and the twin checks the hand housing against
   every object at every physics step of the executed plan
-  (:class:`franka_icem.twin.clearance.HandClearanceMonitor`); a plan that came closer is no twin
+  (:class:`franka_icem.twin.contact_monitor.ContactMonitor`); a plan that came closer is no twin
   success.
 - **Unplanned contact**: any robot part other than the fingers touching an object, and a finger
   touching an object outside a grasp window of that object (:func:`grasp_windows`: from the end
