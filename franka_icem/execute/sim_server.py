@@ -26,7 +26,8 @@ from numpy.typing import NDArray
 from franka_icem.errors import ConfigError, RobotUnavailable
 from franka_icem.gripper import HAND_MAX_WIDTH
 from franka_icem.tasks import Episode, StateBatch, get_task
-from franka_icem.twin.config import ObjectConfig, TwinConfig
+from franka_icem.twin.builder import solid_inertia
+from franka_icem.twin.config import TwinConfig
 
 __all__ = ["SIM_HOST", "SimFinalState", "SimServerConfig", "TaskOutcome", "add_twin_objects", "serve",
            "task_outcome"]
@@ -138,15 +139,6 @@ def _f(values: Any) -> str:
     return " ".join(f"{float(v):.9g}" for v in values)
 
 
-def _object_inertia(obj: ObjectConfig) -> list[float]:
-    m = obj.mass
-    x, y, z = obj.size
-    if obj.shape == "box":
-        return [m * (y * y + z * z) / 12.0, m * (x * x + z * z) / 12.0, m * (x * x + y * y) / 12.0]
-    r = 0.5 * x
-    side = m * (3.0 * r * r + z * z) / 12.0
-    return [side, side, 0.5 * m * r * r]
-
 
 def add_twin_objects(worldbody: ET.Element, twin: TwinConfig, episode: Episode | None) -> None:
     """Add the twin's table, shelf and objects (free bodies at the episode's starts) to an MJCF
@@ -185,7 +177,7 @@ def add_twin_objects(worldbody: ET.Element, twin: TwinConfig, episode: Episode |
         body = ET.SubElement(worldbody, "body", name=f"fi_object{i}", pos=_f(pos), quat=_f(quat))
         ET.SubElement(body, "freejoint", name=f"fi_object{i}_joint")
         ET.SubElement(body, "inertial", pos="0 0 0", mass=f"{obj.mass:.9g}",
-                      diaginertia=_f(_object_inertia(obj)))
+                      diaginertia=_f(solid_inertia(obj)))
         if obj.shape == "box":
             ET.SubElement(body, "geom", name=f"fi_object{i}", type="box",
                           size=_f([0.5 * s for s in obj.size]),

@@ -40,6 +40,7 @@ __all__ = [
     "build_twin_spec",
     "compile_spec",
     "place_episode",
+    "solid_inertia",
 ]
 
 OBJECT_PREFIX = "object"
@@ -110,7 +111,7 @@ def _set_visual(spec: mujoco.MjSpec, cfg: TwinConfig) -> None:
     spec.stat.extent = 1.2
 
 
-def _solid_inertia(obj: ObjectConfig) -> list[float]:
+def solid_inertia(obj: ObjectConfig) -> list[float]:
     """Principal moments of inertia [kg m^2] of a uniform box or upright cylinder."""
     m = obj.mass
     x, y, z = obj.size
@@ -128,7 +129,7 @@ def _add_object(world: mujoco.MjsBody, index: int, obj: ObjectConfig, pos: list[
     body.explicitinertial = True
     body.mass = obj.mass
     body.ipos = [0.0, 0.0, 0.0]
-    body.inertia = _solid_inertia(obj)
+    body.inertia = solid_inertia(obj)
     body.add_freejoint(name=f"{name}_joint")
     if obj.shape == "box":
         geom = body.add_geom(name=name, type=_BOX, size=[0.5 * s for s in obj.size])
