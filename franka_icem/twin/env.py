@@ -327,9 +327,9 @@ class TwinEnv:
         if self.grasp_needs_object:
             closing = (width < previous) & ~self.object_between_fingers(qpos)
             width = np.where(closing, previous, width)
-        if self.release_height > 0.0:
-            opening = (width > previous) & ~self.held_objects_supported(qpos)
-            width = np.where(opening, previous, width)
+        opening = width > previous
+        if self.release_height > 0.0 and np.any(opening):  # only an opening asks what is held
+            width = np.where(opening & ~self.held_objects_supported(qpos), previous, width)
         hold = np.zeros(lead, dtype=bool)
         busy = np.zeros(lead, dtype=bool)
         if self.gripper_blocking:
