@@ -233,6 +233,7 @@ def make_twin_problem(env: TwinEnv, task: Task, episode: Episode, reward: str) -
         action_high=env.action_high,
         substeps=env.substeps,
         name=f"{task.name}/{reward}",
+        perturb=env.perturb_states,
     )
 
 

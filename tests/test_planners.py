@@ -255,3 +255,59 @@ def test_transfer_alignment(model, tmp_path) -> None:
     assert lib.step_index(50, "phase", downstream_length=100) == round(50 * lib.num_steps / 100)
     with pytest.raises(ConfigError, match="episode length"):
         lib.step_index(3, "phase")
+
+
+# --- robust planning ------------------------------------------------------------------------------
+def _shift_x(states: np.ndarray, rng: np.random.Generator) -> np.ndarray:
+    """A toy perturbation: the ball starts a little off in x (qpos follows the time in the state)."""
+    out = states.copy()
+    out[:, 1] += rng.uniform(-0.05, 0.05, size=out.shape[0])
+    return out
+
+
+def test_robust_planning_needs_a_problem_that_can_perturb(model) -> None:
+    with pytest.raises(ConfigError, match="perturb"):
+        ICEM(make_problem(model), PlannerConfig(robust_trials=3), seed=0)
+    with pytest.raises(ConfigError, match="robust_trials"):
+        PlannerConfig(robust_trials=0)
+    with pytest.raises(ConfigError, match="robust_score"):
+        PlannerConfig(robust_score="median")  # type: ignore[arg-type]
+
+
+def test_robust_returns_are_the_score_over_the_start_states(model) -> None:
+    """Every sequence runs from each start; its return is the mean (or quantile) of the runs from
+    each start alone, and the recorded states are those of the first start."""
+    import dataclasses
+
+    from franka_icem.planners.rollout import BatchRollout
+
+    problem = dataclasses.replace(make_problem(model), perturb=_shift_x)
+    state = ToySystem(model).get_state()
+    starts = np.concatenate([state[None], _shift_x(np.repeat(state[None], 2, axis=0), np.random.default_rng(1))])
+    actions = np.random.default_rng(2).uniform(-1, 1, size=(5, 4, 3))
+    single = BatchRollout(problem, 5)
+    alone = np.stack([single.evaluate(s, actions).returns for s in starts], axis=1)  # (5, 3)
+    robust = BatchRollout(problem, 5, trials=3)
+    mean = robust.evaluate(state, actions, starts)
+    np.testing.assert_allclose(mean.returns, alone.mean(axis=1), rtol=1e-12, atol=1e-12)
+    np.testing.assert_allclose(mean.qpos, single.evaluate(state, actions).qpos, rtol=0, atol=1e-12)
+    low = robust.evaluate(state, actions, starts, score="quantile", quantile=0.0)
+    np.testing.assert_allclose(low.returns, alone.min(axis=1), rtol=1e-12, atol=1e-12)
+    with pytest.raises(PlanningError, match="starts"):
+        robust.evaluate(state, actions, np.repeat(state[None], 4, axis=0))
+
+
+def test_robust_planning_is_reproducible_and_reaches_the_target(model) -> None:
+    import dataclasses
+
+    problem = dataclasses.replace(make_problem(model), perturb=_shift_x)
+    cfg = PlannerConfig(samples=20, elites=5, iterations=2, horizon=8, robust_trials=3)
+    plans = []
+    for _ in range(2):
+        planner = ICEM(problem, cfg, seed=4)
+        system = ToySystem(model)
+        result = run_mpc(system, planner, max_steps=60)
+        plans.append(result.actions)
+        assert result.success
+    np.testing.assert_array_equal(plans[0], plans[1])
+    assert planner.rollout.trials == 3

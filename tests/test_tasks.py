@@ -348,7 +348,7 @@ def test_rewards_work_over_arbitrary_leading_dims() -> None:
 
 
 def test_flat_reward_charges_a_block_that_leaves_the_table() -> None:
-    """push's ``flat`` reward: ``dense`` on a block at rest; a block lifted 12 mm (10 mm beyond
+    """push's ``flat`` reward: ``shaped`` on a block at rest; a block lifted 12 mm (10 mm beyond
     the slack) costs 20 /m * 0.01 m = 0.2 more; a tipping block (3 rad/s about x) 0.3 * 2 = 0.6."""
     import dataclasses
 
@@ -358,8 +358,8 @@ def test_flat_reward_charges_a_block_that_leaves_the_table() -> None:
     ep = dataclasses.replace(ep, object_start=np.array([[0.5, 0.0, 0.025, 1.0, 0.0, 0.0, 0.0]]))
     flat = states([0.45, 0.0, 0.03], [[0.5, 0.0, 0.025]])
     lifted = states([0.45, 0.0, 0.03], [[0.5, 0.0, 0.037]])
-    assert task.reward(flat, ep, "flat") == pytest.approx(task.reward(flat, ep, "dense"))
-    drop = float(task.reward(lifted, ep, "dense") - task.reward(lifted, ep, "flat"))
+    assert task.reward(flat, ep, "flat") == pytest.approx(task.reward(flat, ep, "shaped"))
+    drop = float(task.reward(lifted, ep, "shaped") - task.reward(lifted, ep, "flat"))
     assert drop == pytest.approx(0.2, abs=1e-9)
     tipping = dataclasses.replace(flat, objects_angvel=np.array([[3.0, 0.0, 0.0]]))
     spinning = dataclasses.replace(flat, objects_angvel=np.array([[0.0, 0.0, 3.0]]))  # a yaw turn is fine

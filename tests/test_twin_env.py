@@ -390,3 +390,36 @@ def test_the_hand_sets_objects_down_and_does_not_drop_them(env: TwinEnv) -> None
     q[env.object_qpos_idx[0, :3]] = other + np.array([0.0, 0.0, 0.052])
     q[env.slide_qpos_idx] = q[env.object_qpos_idx[0, :3]]
     assert env.held_objects_supported(q)
+
+
+def test_perturb_states_moves_only_free_objects_a_little() -> None:
+    """Robust planning's variations: objects away from the fingers move by at most two stds in xy
+    and turn about z by at most two stds; an object at the fingers, the hand and the rest of the
+    state stay as they are."""
+    from franka_icem.tasks import get_task
+    from franka_icem.twin.env import PERTURB_POSITION_STD, PERTURB_YAW_STD
+
+    env = TwinEnv(default_twin("stack"), get_task("stack"))
+    env.reset(0)
+    # put the TCP on object 1, so it counts as at the fingers
+    state = env.get_state()
+    nq = env.model.nq
+    qpos = state[1:1 + nq]
+    qpos[env.slide_qpos_idx] = qpos[env.object_qpos_idx[1, :3]]
+    state[1:1 + nq] = qpos
+    out = env.perturb_states(np.repeat(state[None], 50, axis=0), np.random.default_rng(0))
+    assert out.shape == (50, state.size)
+    q = out[:, 1:1 + nq]
+    shift = q[:, env.object_qpos_idx[0, :2]] - qpos[env.object_qpos_idx[0, :2]]
+    assert np.all(np.abs(shift) <= 2 * PERTURB_POSITION_STD + 1e-12) and np.std(shift) > 0.3 * PERTURB_POSITION_STD
+    quat = q[:, env.object_qpos_idx[0, 3:]]
+    assert_allclose(np.linalg.norm(quat, axis=1), 1.0, atol=1e-12)
+    yaw = 2.0 * np.arctan2(quat[:, 3], quat[:, 0])  # the start quaternion is the identity
+    assert np.all(np.abs(yaw) <= 2 * PERTURB_YAW_STD + 1e-12) and np.std(yaw) > 0.3 * PERTURB_YAW_STD
+    assert_allclose(q[:, env.object_qpos_idx[0, 2]], qpos[env.object_qpos_idx[0, 2]], atol=0)  # height kept
+    assert_allclose(q[:, env.object_qpos_idx[1]], np.repeat(qpos[env.object_qpos_idx[1]][None], 50, 0), atol=0)
+    rest = np.ones(state.size, dtype=bool)
+    rest[1 + env.object_qpos_idx[0]] = False
+    assert_allclose(out[:, rest], np.repeat(state[None, rest], 50, axis=0), atol=0)
+    with pytest.raises(ConfigError, match="states must have shape"):
+        env.perturb_states(state, np.random.default_rng(0))

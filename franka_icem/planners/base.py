@@ -26,7 +26,7 @@ from dataclasses import dataclass
 import numpy as np
 from numpy.typing import NDArray
 
-from franka_icem.errors import PlanningError
+from franka_icem.errors import ConfigError, PlanningError
 from franka_icem.planners.colored_noise import colored_noise
 from franka_icem.planners.config import PlannerConfig
 from franka_icem.planners.problem import RolloutProblem
@@ -98,8 +98,14 @@ class Planner:
         self.high = problem.action_high
         self._mid = 0.5 * (self.high + self.low)
         self._half = 0.5 * (self.high - self.low)
+        if self.config.robust_trials > 1 and problem.perturb is None:
+            raise ConfigError(
+                f"robust_trials = {self.config.robust_trials} needs a problem that can perturb its "
+                f"start state (RolloutProblem.perturb); {problem.name!r} has none: use robust_trials = 1"
+            )
         self.rollout = BatchRollout(
-            problem, self.config.max_population(extra_capacity), threads=self.config.threads
+            problem, self.config.max_population(extra_capacity), threads=self.config.threads,
+            trials=self.config.robust_trials,
         )
         self.step_index = 0
         self.last: StepInfo | None = None
@@ -164,6 +170,7 @@ class Planner:
         elite_actions: Array | None = None
         elite_returns: Array | None = None
         elite_origins: NDArray[np.int8] | None = None
+        starts = self.robust_starts(state)
 
         for i in range(cfg.iterations):
             parts = [self.sample(cfg.population(i))]
@@ -181,7 +188,8 @@ class Planner:
                     origins.append(np.full(injected.shape[0], ORIGIN_TRANSFERRED, dtype=np.int8))
             actions = np.concatenate(parts)
             origin = np.concatenate(origins)
-            result = self.rollout.evaluate(state, actions)
+            result = (self.rollout.evaluate(state, actions) if starts is None else
+                      self.rollout.evaluate(state, actions, starts, cfg.robust_score, cfg.robust_quantile))
             returns = result.returns
             rollouts += actions.shape[0]
             if not np.all(np.isfinite(returns)):
@@ -216,6 +224,22 @@ class Planner:
         )
         self._advance(elite_actions)
         return action
+
+    def robust_starts(self, state: Array) -> Array | None:
+        """(k, nstate) the start states of robust planning: ``state`` itself, then
+        ``robust_trials - 1`` variations from the problem's ``perturb``, drawn once per control
+        step so that every candidate of the step meets the same ones; None without robust
+        planning."""
+        k = self.config.robust_trials
+        if k <= 1:
+            return None
+        assert self.problem.perturb is not None
+        others = np.asarray(self.problem.perturb(np.repeat(state[None, :], k - 1, axis=0), self.rng),
+                            dtype=np.float64)
+        if others.shape != (k - 1, state.size) or not np.all(np.isfinite(others)):
+            raise PlanningError(f"the problem's perturb must return {k - 1} finite states of size "
+                                f"{state.size}, got shape {others.shape}")
+        return np.concatenate([state[None, :], others])
 
     def _shifted_elites(self) -> Array | None:
         cfg = self.config

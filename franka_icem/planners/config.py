@@ -19,10 +19,12 @@ __all__ = [
     "MAX_EPISODE_STEPS",
     "MAX_HORIZON",
     "MAX_ITERATIONS",
+    "MAX_ROBUST_TRIALS",
     "MAX_ROLLOUT_STEPS",
     "MAX_SAMPLES",
     "MAX_THREADS",
     "PlannerConfig",
+    "RobustScore",
     "TransferConfig",
 ]
 
@@ -40,6 +42,10 @@ MAX_EPISODE_STEPS = 10_000
 """Largest episode limit [control steps] (400 s at 25 Hz)."""
 
 TransferAlignment = Literal["clamp", "stop", "phase"]
+RobustScore = Literal["mean", "quantile"]
+
+MAX_ROBUST_TRIALS = 64
+"""Largest number of robust-planning trials per candidate."""
 
 
 @dataclass(frozen=True)
@@ -113,6 +119,13 @@ class PlannerConfig:
         execute_best: execute the first action of the best sequence seen in the step (iCEM);
             False executes the first action of the final mean (plain CEM).
         threads: physics threads for the batched rollouts (0 = all cores).
+        robust_trials: robust planning: every candidate is simulated from this many start
+            states, the true one and ``robust_trials - 1`` perturbed by the problem's
+            ``perturb`` (the twin moves free objects by a millimetre or so), and ranked by
+            ``robust_score`` over them; 1 (default) plans on the true state alone.
+        robust_score: how the trials' returns rank a candidate: ``"mean"`` or ``"quantile"``
+            (the ``robust_quantile`` quantile, e.g. 0.25: the return three trials in four beat).
+        robust_quantile: the quantile of ``robust_score = "quantile"`` in [0, 1].
         transfer: iCEM+TL settings (ignored by the other planners).
     """
 
@@ -132,6 +145,9 @@ class PlannerConfig:
     reset_std: bool = True
     execute_best: bool = True
     threads: int = 0
+    robust_trials: int = 1
+    robust_score: RobustScore = "mean"
+    robust_quantile: float = 0.25
     transfer: TransferConfig = dataclasses.field(default_factory=TransferConfig)
 
     def __post_init__(self) -> None:
@@ -165,6 +181,13 @@ class PlannerConfig:
             raise bad("fraction_elites_reused", "in [0, 1]")
         if not 0 <= self.threads <= MAX_THREADS:
             raise bad("threads", f">= 0 (0 = all cores) and <= {MAX_THREADS}")
+        trials = self.robust_trials
+        if not isinstance(trials, int) or isinstance(trials, bool) or not 1 <= trials <= MAX_ROBUST_TRIALS:
+            raise bad("robust_trials", f"an integer >= 1 and <= {MAX_ROBUST_TRIALS}")
+        if self.robust_score not in ("mean", "quantile"):
+            raise bad("robust_score", "'mean' or 'quantile'")
+        if not 0.0 <= self.robust_quantile <= 1.0:
+            raise bad("robust_quantile", "in [0, 1]")
 
     def replace(self, **changes: Any) -> PlannerConfig:
         """A copy with some fields changed (validated again)."""

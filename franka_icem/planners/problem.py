@@ -15,7 +15,7 @@ from numpy.typing import NDArray
 
 from franka_icem.errors import ConfigError
 
-__all__ = ["ActionToCtrl", "RewardFn", "RolloutProblem"]
+__all__ = ["ActionToCtrl", "PerturbFn", "RewardFn", "RolloutProblem"]
 
 Array = NDArray[np.float64]
 
@@ -27,6 +27,11 @@ applied during the previous step, part of that state)."""
 RewardFn = Callable[[Array, Array, Array], Array]
 """``(qpos (n, h, nq), qvel (n, h, nv), actions (n, h, d)) -> reward (n, h)``: the reward of each
 control step, from the state reached at the end of that step."""
+
+PerturbFn = Callable[[Array, np.random.Generator], Array]
+"""``(states (k, nstate), rng) -> states (k, nstate)``: k plausible variations of the
+mjSTATE_INTEGRATION state for robust planning (``PlannerConfig.robust_trials``), e.g. objects
+moved by what the real scene's measurement may be off; it must not create penetrations."""
 
 
 @dataclass(frozen=True)
@@ -40,6 +45,8 @@ class RolloutProblem:
         action_low, action_high: (d,) the action box; sampled actions are clipped to it.
         substeps: physics steps per control step (20 for 25 Hz at 2 ms).
         name: label for logs and metadata.
+        perturb: variations of a start state for robust planning (see :data:`PerturbFn`);
+            None: the problem offers none, and robust planning is refused.
     """
 
     model: mujoco.MjModel
@@ -49,6 +56,7 @@ class RolloutProblem:
     action_high: Array
     substeps: int = 20
     name: str = "problem"
+    perturb: PerturbFn | None = None
     _state_size: int = field(init=False, repr=False, default=0)
 
     def __post_init__(self) -> None:

@@ -49,30 +49,42 @@ class BatchRollout:
         problem: the planning problem.
         max_population: the most sequences one call will simulate.
         threads: physics threads (0 = all cores).
+        trials: start states per sequence (robust planning: :meth:`evaluate` with ``starts``);
+            the batch holds ``max_population * trials`` simulations.
     """
 
-    def __init__(self, problem: RolloutProblem, max_population: int, threads: int = 0) -> None:
+    def __init__(self, problem: RolloutProblem, max_population: int, threads: int = 0,
+                 trials: int = 1) -> None:
         if max_population < 1:
             raise PlanningError(f"max_population must be >= 1, got {max_population}")
+        if trials < 1:
+            raise PlanningError(f"trials must be >= 1, got {trials}")
         self.problem = problem
         self.max_population = int(max_population)
-        self.batch = mujoco.batch.Batch(problem.model, nsim=self.max_population, nthread=threads)
+        self.trials = int(trials)
+        self.batch = mujoco.batch.Batch(problem.model, nsim=self.max_population * self.trials,
+                                        nthread=threads)
         self._qpos = self.batch.bind("qpos")
         self._qvel = self.batch.bind("qvel")
         self._ctrl = self.batch.bind("ctrl")
-        self._ids = [np.arange(n, dtype=np.int32) for n in range(self.max_population + 1)]
+        self._ids = [np.arange(n, dtype=np.int32) for n in range(self.max_population * self.trials + 1)]
         self.physics_steps = 0
         """Physics steps simulated so far (all candidates, all calls)."""
 
-    def evaluate(self, state: Array, actions: Array) -> RolloutResult:
+    def evaluate(self, state: Array, actions: Array, starts: Array | None = None,
+                 score: str = "mean", quantile: float = 0.25) -> RolloutResult:
         """Simulate ``actions`` from ``state`` and score them with the problem's reward.
 
         Args:
             state: (nstate,) mjSTATE_INTEGRATION vector every candidate starts from.
             actions: (n, h, d) action sequences (already inside the action box).
+            starts: (k, nstate) robust planning: every sequence is simulated from each of these
+                start states (k <= ``trials``) instead of ``state`` alone, and its return is
+                ``score`` over them: their ``"mean"``, or their ``quantile`` (``"quantile"``).
+                The recorded states are those of the first start (give ``state`` there).
 
         Returns:
-            The returns, rewards and recorded states.
+            The returns, rewards (mean over the starts) and recorded states.
 
         Raises:
             PlanningError: on a population larger than ``max_population``, a state of the wrong
@@ -85,8 +97,37 @@ class BatchRollout:
             raise PlanningError(
                 f"state must have shape ({self.problem.state_size},), got {state.shape}"
             )
+        if starts is not None:
+            return self._evaluate_robust(np.asarray(starts, dtype=np.float64), actions, score, quantile)
+        return self._simulate(state[None, :], actions)
+
+    def _evaluate_robust(self, starts: Array, actions: Array, score: str, quantile: float) -> RolloutResult:
+        k = starts.shape[0]
+        if starts.ndim != 2 or starts.shape[1] != self.problem.state_size or not 1 <= k <= self.trials:
+            raise PlanningError(f"starts must have shape (k, {self.problem.state_size}) with 1 <= k <= "
+                                f"{self.trials}, got {starts.shape}")
+        n, h, _ = actions.shape
+        # sequence-major: simulation c * k + j runs sequence c from start j
+        res = self._simulate(np.tile(starts, (n, 1)), np.repeat(actions, k, axis=0))
+        per_start = res.returns.reshape(n, k)
+        if score == "mean":
+            returns = per_start.mean(axis=1)
+        elif score == "quantile":
+            returns = np.quantile(per_start, quantile, axis=1)
+        else:
+            raise PlanningError(f"unknown robust score {score!r}; valid: 'mean', 'quantile'")
+        return RolloutResult(
+            returns=returns,
+            rewards=res.rewards.reshape(n, k, h).mean(axis=1),
+            qpos=res.qpos.reshape(n, k, h, -1)[:, 0],
+            qvel=res.qvel.reshape(n, k, h, -1)[:, 0],
+        )
+
+    def _simulate(self, states: Array, actions: Array) -> RolloutResult:
+        """Simulate sequence i from ``states[i]`` (or the one state, broadcast)."""
+        n, h, _ = actions.shape
         ids = self._ids[n]
-        self.batch.state[:n] = state
+        self.batch.state[:n] = states
         nq, nv = self._qpos.shape[1], self._qvel.shape[1]
         qpos = np.empty((n, h, nq))
         qvel = np.empty((n, h, nv))

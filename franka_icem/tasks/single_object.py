@@ -33,10 +33,12 @@ class SingleObjectTask(Task):
         ``sparse``: 0 on success, else -1.
         ``shaped``: ``dense - gripper_weight * |p_tcp - p_obj|``, which tells a planner where the
         object is before it moves.
-        ``flat`` (push's default): ``dense`` minus what lifts or tips the object
+        ``flat`` (push's default): ``shaped`` minus what lifts or tips the object
         (:meth:`_unflat`): a block that climbs onto the fingers or tumbles while pushed ends
         5-13 cm off on the FR3 (push seeds 6-9 of the sweep: blocks 10-18 mm high and turned
-        98-180 degrees in the twin; every plan that kept them under 4 mm passed).
+        98-180 degrees in the twin; every plan that kept them under 4 mm passed). The ``shaped``
+        term keeps the hand near the block: without it 4 of 10 push episodes never found the
+        block in 100 steps (the hand wandered 0.15-0.5 m away from it).
         ``careful``: ``shaped`` minus the staged reward's FR3 terms
         (:func:`~franka_icem.tasks.staged_reward.transfer_penalty`: the hand body keeps its
         clearance, the object is not pushed over the table or dropped), so a plan grasps and
@@ -96,10 +98,10 @@ class SingleObjectTask(Task):
         d = np.linalg.norm(states.objects_pos[..., 0, :] - episode.goals[0], axis=-1)
         if kind == "dense":
             return -d
-        if kind == "flat":
-            return np.asarray(-d - self._unflat(states, episode))
         reach = np.linalg.norm(states.tcp - states.objects_pos[..., 0, :], axis=-1)
         shaped = -d - self.gripper_weight * reach
+        if kind == "flat":
+            return np.asarray(shaped - self._unflat(states, episode))
         if kind == "careful":
             shaped = shaped - transfer_penalty(states.objects_pos, states.tcp, states.finger_width,
                                                objects_linvel=states.objects_linvel,

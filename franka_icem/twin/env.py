@@ -66,6 +66,17 @@ logger = logging.getLogger(__name__)
 Array = NDArray[np.float64]
 
 STATE_SPEC = mujoco.mjtState.mjSTATE_INTEGRATION
+
+PERTURB_POSITION_STD = 0.001
+"""[m] std of the xy shift robust planning gives a free object (:meth:`TwinEnv.perturb_states`):
+the millimetre by which the FR3 scene's contacts already differ from the twin's (a slide plan
+that ends 0.8 mm from its goal in the twin ends 2-62 mm from it after 1 mm shifts of the puck,
+and 48 mm from it at a 1 ms timestep; docs/tasks.md)."""
+PERTURB_YAW_STD = 0.0175
+"""[rad] std of the yaw turn robust planning gives a free object (1 degree)."""
+PERTURB_HAND_GAP = 0.03
+"""[m] an object whose centre lies within its footprint radius plus this of the TCP may touch the
+fingers: robust planning leaves it where it is (a shift would push it into them)."""
 """What :meth:`TwinEnv.get_state` saves: the full integration state (time, qpos, qvel, act,
 warm start, ctrl, applied forces, mocap poses, ...)."""
 
@@ -460,6 +471,49 @@ class TwinEnv:
             support = np.where(inside, np.maximum(support, board[4]), support)
         resting = bottom - support <= self.release_height
         return np.asarray(np.all(resting | ~held, axis=-1))
+
+    def perturb_states(self, states: Array, rng: np.random.Generator) -> Array:
+        """Robust planning's variations of twin states (a :data:`~franka_icem.planners.problem.PerturbFn`).
+
+        Every free object away from the fingers (centre farther than its footprint radius plus
+        :data:`PERTURB_HAND_GAP` from the TCP) is shifted in xy by N(0, :data:`PERTURB_POSITION_STD`)
+        and turned about the vertical by N(0, :data:`PERTURB_YAW_STD`), both cut at two stds;
+        objects near the fingers and everything else stay as they are.
+
+        Args:
+            states: (k, nstate) mjSTATE_INTEGRATION vectors of this twin.
+            rng: the planner's generator.
+
+        Returns:
+            (k, nstate) the perturbed copies.
+        """
+        out = np.array(states, dtype=np.float64, copy=True)
+        if out.ndim != 2 or out.shape[1] != self._state_size:
+            raise ConfigError(f"states must have shape (k, {self._state_size}), got {out.shape}")
+        n_obj = self.object_qpos_idx.shape[0]
+        if n_obj == 0:
+            return out
+        k = out.shape[0]
+        qpos = out[:, 1:1 + self.model.nq]  # mjSTATE_INTEGRATION starts with the time
+        tcp = qpos[:, self.slide_qpos_idx]
+        pos = qpos[:, self.object_qpos_idx[:, :3]]
+        radius = np.array([o.footprint_radius for o in self.cfg.objects[:n_obj]])
+        free = np.linalg.norm(pos - tcp[:, None, :], axis=-1) > radius + PERTURB_HAND_GAP
+        shift = np.clip(rng.normal(0.0, PERTURB_POSITION_STD, (k, n_obj, 2)),
+                        -2 * PERTURB_POSITION_STD, 2 * PERTURB_POSITION_STD)
+        yaw = np.clip(rng.normal(0.0, PERTURB_YAW_STD, (k, n_obj)), -2 * PERTURB_YAW_STD, 2 * PERTURB_YAW_STD)
+        shift = np.where(free[..., None], shift, 0.0)
+        yaw = np.where(free, yaw, 0.0)
+        xy = self.object_qpos_idx[:, :2]
+        qpos[:, xy] = qpos[:, xy] + shift
+        # turn about world z: q' = (cos(y/2), 0, 0, sin(y/2)) * q
+        quat = qpos[:, self.object_qpos_idx[:, 3:]]
+        c, s_ = np.cos(0.5 * yaw), np.sin(0.5 * yaw)
+        w, x, y, z = quat[..., 0], quat[..., 1], quat[..., 2], quat[..., 3]
+        turned = np.stack([c * w - s_ * z, c * x - s_ * y, c * y + s_ * x, c * z + s_ * w], axis=-1)
+        qpos[:, self.object_qpos_idx[:, 3:]] = turned
+        out[:, 1:1 + self.model.nq] = qpos
+        return out
 
     def objects_held(self, qpos: Array) -> NDArray[np.bool_]:
         """(..., n_objects) objects between the fingers of a hand that is not fully open."""
