@@ -283,7 +283,8 @@ def test_robust_returns_are_the_score_over_the_start_states(model) -> None:
 
     problem = dataclasses.replace(make_problem(model), perturb=_shift_x)
     state = ToySystem(model).get_state()
-    starts = np.concatenate([state[None], _shift_x(np.repeat(state[None], 2, axis=0), np.random.default_rng(1))])
+    others = _shift_x(np.repeat(state[None], 2, axis=0), np.random.default_rng(1))
+    starts = np.concatenate([state[None], others])
     actions = np.random.default_rng(2).uniform(-1, 1, size=(5, 4, 3))
     single = BatchRollout(problem, 5)
     alone = np.stack([single.evaluate(s, actions).returns for s in starts], axis=1)  # (5, 3)

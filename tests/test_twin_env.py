@@ -411,13 +411,15 @@ def test_perturb_states_moves_only_free_objects_a_little() -> None:
     assert out.shape == (50, state.size)
     q = out[:, 1:1 + nq]
     shift = q[:, env.object_qpos_idx[0, :2]] - qpos[env.object_qpos_idx[0, :2]]
-    assert np.all(np.abs(shift) <= 2 * PERTURB_POSITION_STD + 1e-12) and np.std(shift) > 0.3 * PERTURB_POSITION_STD
+    assert np.all(np.abs(shift) <= 2 * PERTURB_POSITION_STD + 1e-12)
+    assert np.std(shift) > 0.3 * PERTURB_POSITION_STD
     quat = q[:, env.object_qpos_idx[0, 3:]]
     assert_allclose(np.linalg.norm(quat, axis=1), 1.0, atol=1e-12)
     yaw = 2.0 * np.arctan2(quat[:, 3], quat[:, 0])  # the start quaternion is the identity
     assert np.all(np.abs(yaw) <= 2 * PERTURB_YAW_STD + 1e-12) and np.std(yaw) > 0.3 * PERTURB_YAW_STD
     assert_allclose(q[:, env.object_qpos_idx[0, 2]], qpos[env.object_qpos_idx[0, 2]], atol=0)  # height kept
-    assert_allclose(q[:, env.object_qpos_idx[1]], np.repeat(qpos[env.object_qpos_idx[1]][None], 50, 0), atol=0)
+    held = qpos[env.object_qpos_idx[1]]
+    assert_allclose(q[:, env.object_qpos_idx[1]], np.repeat(held[None], 50, 0), atol=0)
     rest = np.ones(state.size, dtype=bool)
     rest[1 + env.object_qpos_idx[0]] = False
     assert_allclose(out[:, rest], np.repeat(state[None, rest], 50, axis=0), atol=0)

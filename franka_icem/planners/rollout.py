@@ -90,7 +90,7 @@ class BatchRollout:
             PlanningError: on a population larger than ``max_population``, a state of the wrong
                 size, or a simulation that fails (e.g. diverges).
         """
-        n, h, _ = actions.shape
+        n = actions.shape[0]
         if n > self.max_population:
             raise PlanningError(f"population {n} exceeds the batch size {self.max_population}")
         if state.shape != (self.problem.state_size,):
