@@ -29,6 +29,12 @@ SamplesOption = Annotated[int | None, typer.Option("--samples", help="Population
 ElitesOption = Annotated[int | None, typer.Option("--elites", help="Elite set size K.")]
 HorizonOption = Annotated[int | None, typer.Option("--horizon", help="Planning horizon [control steps].")]
 IterationsOption = Annotated[int | None, typer.Option("--iterations", help="CEM iterations per step.")]
+RobustOption = Annotated[int | None, typer.Option(
+    "--robust", min=1,
+    help="Robust planning: score every candidate over K start states, the twin's own and K-1 "
+         "with the objects moved by about a millimetre (mean return; robust_score=quantile "
+         "via --set); 1 plans on the twin's state alone. Costs K times the physics "
+         "(default: the task's, see `franka-icem tasks`).")]
 ThreadsOption = Annotated[int | None, typer.Option("--threads", help="Physics threads (0 = all cores).")]
 PlannerConfigOption = Annotated[Path | None, typer.Option(
     "--planner-config", help="TOML file with a [planner] table (CLI options win).")]

@@ -18,6 +18,7 @@ from franka_icem.cli._planner_options import (
     PlannerConfigOption,
     PlannerOption,
     RewardOption,
+    RobustOption,
     SamplesOption,
     SeedOption,
     SetOption,
@@ -43,6 +44,7 @@ def pipeline(
     transfer_from: TransferOption = None,
     reward: RewardOption = None,
     samples: SamplesOption = None,
+    robust: RobustOption = None,
     elites: ElitesOption = None,
     horizon: HorizonOption = None,
     iterations: IterationsOption = None,
@@ -72,7 +74,8 @@ def pipeline(
         raise ConfigError(f"unknown format {fmt!r}; valid: {', '.join(FORMATS)}")
     request = planning_request(
         task, planner, transfer_from, reward, planner_config, settings, seed, twin, max_steps,
-        samples=samples, elites=elites, horizon=horizon, iterations=iterations, threads=threads,
+        samples=samples, robust_trials=robust, elites=elites, horizon=horizon, iterations=iterations,
+        threads=threads,
     )
     out = out_dir or trajectories_dir()
     console.print(

@@ -20,6 +20,7 @@ from franka_icem.cli._planner_options import (
     PlannerConfigOption,
     PlannerOption,
     RewardOption,
+    RobustOption,
     SamplesOption,
     SeedOption,
     SetOption,
@@ -47,6 +48,7 @@ def plan(
     transfer_from: TransferOption = None,
     reward: RewardOption = None,
     samples: SamplesOption = None,
+    robust: RobustOption = None,
     elites: ElitesOption = None,
     horizon: HorizonOption = None,
     iterations: IterationsOption = None,
@@ -77,7 +79,8 @@ def plan(
         check_output_file(output, "plan file")  # before minutes of planning, not after
     request = planning_request(
         task, planner, transfer_from, reward, planner_config, settings, seed, twin, max_steps,
-        samples=samples, elites=elites, horizon=horizon, iterations=iterations, momentum=momentum,
+        samples=samples, robust_trials=robust, elites=elites, horizon=horizon, iterations=iterations,
+        momentum=momentum,
         init_std=init_std, noise_beta=beta, population_decay=gamma, threads=threads,
     )
     console.print(
