@@ -38,7 +38,9 @@ def test_twin_compiles_and_steps_without_warnings(name: str) -> None:
         env.step(rng.uniform(-1.0, 1.0, size=4))
     assert _no_warnings(env.data) == []
     assert np.all(np.isfinite(env.data.qpos))
-    assert env.model.opt.timestep == 0.002
+    # 25 Hz control; push steps at the FR3 replay's 1 ms (scenes/push.toml)
+    assert env.model.opt.timestep == (0.001 if name == "push" else 0.002)
+    assert env.model.opt.timestep * env.substeps == pytest.approx(0.04)
     assert env.model.nu == 4
 
 

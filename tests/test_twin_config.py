@@ -24,7 +24,8 @@ def test_default_twin_loads_for_every_task(name: str) -> None:
     assert cfg.n_objects == get_task(name).n_objects
     assert cfg.source == (scenes_dir() / f"{name}.toml").resolve()
     assert cfg.source_sha256 is not None and len(cfg.source_sha256) == 64
-    assert cfg.physics.timestep == 0.002 and cfg.physics.substeps == 20
+    # push steps at the FR3 replay's 1 ms (scenes/push.toml), the others at 2 ms
+    assert cfg.physics.timestep == (0.001 if name == "push" else 0.002)
     assert cfg.control_dt == pytest.approx(0.04)
     assert cfg.action_scale == 0.05
 
