@@ -134,6 +134,8 @@ class Planner:
         self._elites: Array | None = None
         self.step_index = 0
         self.last = None
+        self._worlds: Array | None = None
+        self._pending: Array | None = None
 
     def sample(self, n: int) -> Array:
         """(n, h, d) fresh candidates from the current distribution, clipped to the box."""
@@ -223,23 +225,50 @@ class Planner:
             physics_steps=self.rollout.physics_steps - steps_before,
         )
         self._advance(elite_actions)
+        if cfg.robust_trials > 1:
+            self._pending = action.copy()
         return action
 
     def robust_starts(self, state: Array) -> Array | None:
-        """(k, nstate) the start states of robust planning: ``state`` itself, then
-        ``robust_trials - 1`` variations from the problem's ``perturb``, drawn once per control
-        step so that every candidate of the step meets the same ones; None without robust
-        planning."""
+        """(k, nstate) the start states of robust planning: ``state`` itself, then the
+        ``robust_trials - 1`` scenario worlds; None without robust planning.
+
+        The worlds are drawn once, by the problem's ``perturb``, from the episode's first state,
+        and then follow the executed actions (:meth:`executed`; by default the actions this
+        planner returned), open loop, as the real robot runs the exported trajectory. So a
+        candidate is ranked by how the whole executed sequence plus it does in every world, not
+        only by how it does after a fresh shift of the current state (which MPC, replanning
+        every step, would undo: a push plan that ranked fresh shifts ended 2.4 mm from its goal
+        in the twin and 182-199 mm from it in all 10 worlds shifted by 1 mm at the start).
+        """
         k = self.config.robust_trials
         if k <= 1:
             return None
-        assert self.problem.perturb is not None
-        others = np.asarray(self.problem.perturb(np.repeat(state[None, :], k - 1, axis=0), self.rng),
-                            dtype=np.float64)
-        if others.shape != (k - 1, state.size) or not np.all(np.isfinite(others)):
-            raise PlanningError(f"the problem's perturb must return {k - 1} finite states of size "
-                                f"{state.size}, got shape {others.shape}")
-        return np.concatenate([state[None, :], others])
+        if self._pending is not None:
+            self.executed(self._pending)
+        if self._worlds is None:
+            assert self.problem.perturb is not None
+            worlds = np.asarray(self.problem.perturb(np.repeat(state[None, :], k - 1, axis=0), self.rng),
+                                dtype=np.float64)
+            if worlds.shape != (k - 1, state.size) or not np.all(np.isfinite(worlds)):
+                raise PlanningError(f"the problem's perturb must return {k - 1} finite states of size "
+                                    f"{state.size}, got shape {worlds.shape}")
+            self._worlds = worlds
+        return np.concatenate([state[None, :], self._worlds])
+
+    def executed(self, action: Array) -> None:
+        """Tell the planner which action the system executed after :meth:`plan` (``run_mpc``
+        does; it may differ from the returned one), so that robust planning's scenario worlds
+        follow it. Without robust planning this does nothing."""
+        if self._worlds is not None:
+            self._worlds = self.rollout.advance(self._worlds, np.asarray(action, dtype=np.float64))
+        self._pending = None
+
+    @property
+    def worlds(self) -> Array | None:
+        """(k - 1, nstate) robust planning's scenario worlds after the executed actions (None
+        before the first step or without robust planning)."""
+        return None if self._worlds is None else self._worlds.copy()
 
     def _shifted_elites(self) -> Array | None:
         cfg = self.config

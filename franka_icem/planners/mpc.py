@@ -129,6 +129,7 @@ def run_mpc(
             action = action.copy()
             action[hold] = frozen
         system.step(action)
+        planner.executed(action)
         actions.append(action)
         best.append(info.best_return)
         physics += info.physics_steps

@@ -123,6 +123,33 @@ class BatchRollout:
             qvel=res.qvel.reshape(n, k, h, -1)[:, 0],
         )
 
+    def advance(self, states: Array, action: Array) -> Array:
+        """Step each of ``states`` one control step under the same ``action``, as the real system
+        steps (robust planning's scenario worlds follow the executed actions this way).
+
+        Args:
+            states: (m, nstate) mjSTATE_INTEGRATION vectors, m <= the batch size.
+            action: (d,) the executed action.
+
+        Returns:
+            (m, nstate) the states after the step.
+        """
+        states = np.asarray(states, dtype=np.float64)
+        m = states.shape[0]
+        if states.ndim != 2 or states.shape[1] != self.problem.state_size or m > len(self._ids) - 1:
+            raise PlanningError(f"states must have shape (m, {self.problem.state_size}) with m <= "
+                                f"{len(self._ids) - 1}, got {states.shape}")
+        ids = self._ids[m]
+        self.batch.state[:m] = states
+        act = np.broadcast_to(np.asarray(action, dtype=np.float64), (m, self.problem.action_dim))
+        self._ctrl[:m] = self.problem.action_to_ctrl(self._qpos[:m], self._qvel[:m], self._ctrl[:m], act)
+        try:
+            self.batch.step(ids, nstep=self.problem.substeps)
+        except mujoco.batch.SimulationError as exc:
+            raise PlanningError(f"a scenario world failed to step: {exc}") from exc
+        self.physics_steps += m * self.problem.substeps
+        return np.array(self.batch.state[:m])
+
     def _simulate(self, states: Array, actions: Array) -> RolloutResult:
         """Simulate sequence i from ``states[i]`` (or the one state, broadcast)."""
         n, h, _ = actions.shape
