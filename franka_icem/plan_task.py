@@ -24,6 +24,7 @@ from franka_icem.errors import ConfigError
 from franka_icem.planners import (
     PLANNER_NAMES,
     MPCProgress,
+    Planner,
     PlannerConfig,
     RolloutProblem,
     TransferLibrary,
@@ -324,6 +325,23 @@ class TwinRun:
         return np.asarray(steps, dtype=np.float64).reshape(-1, 4)
 
 
+def _scenario_outcome(planner: Planner, env: TwinEnv, task: Task, episode: Episode,
+                      tail: Array) -> dict[str, Any] | None:
+    """With robust planning: in how many of the planner's scenario worlds the executed plan, run
+    open loop from the perturbed start and brought to rest like the twin, solves the task (an
+    estimate of how the plan fares on a table that differs by a millimetre). None without."""
+    worlds = planner.worlds
+    if worlds is None:
+        return None
+    for action in tail:
+        worlds = planner.rollout.advance(worlds, action)
+    nq, nv = env.model.nq, env.model.nv
+    states = env.decode(worlds[:, 1:1 + nq], worlds[:, 1 + nq:1 + nq + nv])
+    solved = np.asarray(task.success(states, episode), dtype=bool).reshape(-1)
+    return {"trials": planner.config.robust_trials, "worlds": int(solved.size),
+            "worlds_solved": int(solved.sum())}
+
+
 def _jsonable(value: Any) -> Any:
     """``value`` as plain JSON types (tuples to lists, paths and others to strings)."""
     return json.loads(json.dumps(value, default=str))
@@ -400,6 +418,7 @@ def plan_task(
     # fails on the FR3, so it is no twin success either
     contacts = system.verdict()
     success = task_success and contacts.passed
+    robust = _scenario_outcome(planner, env, task, episode, tail)
     if task_success and not contacts.passed:
         log.info("task solved, but %s: no twin success", contacts.describe())
 
@@ -426,6 +445,7 @@ def plan_task(
         "success_before_rest": result.success,
         "task_success": task_success,
         "contact_rules": contacts.to_dict(),
+        "robust": robust,
         "final_object_error": final_errors.tolist(),
         "max_steps": max_steps,
         "wall_time_s": wall,

@@ -312,3 +312,31 @@ def test_robust_planning_is_reproducible_and_reaches_the_target(model) -> None:
         assert result.success
     np.testing.assert_array_equal(plans[0], plans[1])
     assert planner.rollout.trials == 3
+
+
+def test_robust_worlds_start_perturbed_and_follow_the_executed_actions(model) -> None:
+    """The scenario worlds are drawn once, then run the executed actions open loop: on the toy
+    model (relative position control, translation invariant in x) each world stays exactly its
+    initial shift away from the real system, and is otherwise where the system is."""
+    import dataclasses
+
+    problem = dataclasses.replace(make_problem(model), perturb=_shift_x)
+    cfg = PlannerConfig(samples=12, elites=4, iterations=2, horizon=6, robust_trials=3)
+    planner = ICEM(problem, cfg, seed=1)
+    system = ToySystem(model)
+    start = system.get_state()
+    assert planner.worlds is None
+    action = planner.plan(start)
+    drawn = planner.worlds
+    assert drawn is not None and drawn.shape == (2, start.size)
+    shifts = drawn[:, 1] - start[1]
+    assert np.all(np.abs(shifts) > 1e-6) and np.all(np.abs(shifts) <= 0.05)
+    for _ in range(8):
+        system.step(action)
+        planner.executed(action)
+        action = planner.plan(system.get_state())
+    worlds = planner.worlds
+    assert worlds is not None
+    np.testing.assert_allclose(worlds[:, 1] - system.data.qpos[0], shifts, atol=1e-9)
+    np.testing.assert_allclose(worlds[:, 2:4], np.repeat(system.data.qpos[None, 1:3], 2, axis=0), atol=1e-9)
+    assert not np.allclose(system.data.qpos[:3], start[1:4])  # the system did move
