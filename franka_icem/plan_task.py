@@ -36,7 +36,7 @@ from franka_icem.planners import (
 )
 from franka_icem.planners.config import MAX_EPISODE_STEPS
 from franka_icem.planners.transfer import workspace_hash
-from franka_icem.tasks import TASK_NAMES, Episode, Task, get_task
+from franka_icem.tasks import Episode, Task, check_task_name, get_task
 from franka_icem.tasks.sampling import check_seed
 from franka_icem.twin.config import TwinConfig, default_twin, load_twin
 from franka_icem.twin.contact_monitor import ContactMonitor, ContactRecord
@@ -141,8 +141,7 @@ class TaskPlanConfig:
 
     def resolved(self) -> TaskPlanConfig:
         """A copy with every None replaced by the task's default (validated)."""
-        if self.task not in TASK_NAMES:
-            raise ConfigError(f"unknown task {self.task!r}; valid: {', '.join(TASK_NAMES)}")
+        check_task_name(self.task)
         d = TASK_DEFAULTS[self.task]
         planner = self.planner or d.planner
         if planner not in PLANNER_NAMES:

@@ -65,7 +65,7 @@ def test_registry_names_and_unknown_task() -> None:
         assert task.reward_kinds[0] == "dense" and "sparse" in task.reward_kinds
     for name in ("stack", "stack3", "shelf1", "shelf2"):
         assert {"redesigned", "redesigned_smooth"} <= set(get_task(name).reward_kinds)
-    with pytest.raises(ConfigError, match="unknown task 'nope'; valid tasks: reach, push, slide"):
+    with pytest.raises(ConfigError, match="unknown task 'nope'; valid: reach, push, slide"):
         get_task("nope")
 
 

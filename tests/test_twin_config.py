@@ -36,7 +36,7 @@ def test_every_default_scene_file_is_a_task() -> None:
 
 
 def test_default_twin_unknown_task_lists_choices() -> None:
-    with pytest.raises(ConfigError, match="unknown task 'juggle'; valid tasks: reach, push"):
+    with pytest.raises(ConfigError, match="unknown task 'juggle'; valid: reach, push"):
         default_twin("juggle")
 
 

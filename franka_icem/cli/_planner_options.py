@@ -8,10 +8,9 @@ from typing import TYPE_CHECKING, Annotated
 
 import typer
 
-from franka_icem.errors import ConfigError
 from franka_icem.planners import PLANNER_NAMES
 from franka_icem.planners.config_file import load_planner_config, parse_planner_settings
-from franka_icem.tasks import TASK_NAMES
+from franka_icem.tasks import TASK_NAMES, check_task_name
 
 if TYPE_CHECKING:
     from franka_icem.plan_task import TaskPlanConfig
@@ -66,8 +65,7 @@ def planning_request(
     explicit options (``overrides``: PlannerConfig fields; None means not given)."""
     from franka_icem.plan_task import TASK_DEFAULTS, TaskPlanConfig
 
-    if task not in TASK_NAMES:
-        raise ConfigError(f"unknown task {task!r}; valid: {', '.join(TASK_NAMES)}")
+    check_task_name(task)
     config = TASK_DEFAULTS[task].config
     if planner_config is not None:
         config = load_planner_config(planner_config, config)

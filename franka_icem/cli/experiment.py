@@ -15,7 +15,7 @@ from franka_icem.cli._app import app, console, err_console, handle_errors
 from franka_icem.errors import ConfigError
 from franka_icem.io_utils import check_output_file
 from franka_icem.planners import PLANNER_NAMES
-from franka_icem.tasks import TASK_NAMES
+from franka_icem.tasks import TASK_NAMES, check_task_name
 
 
 def _split_str(values: list[str] | None) -> list[str] | None:
@@ -114,8 +114,7 @@ def experiment(
         raise ConfigError("give an experiment file or at least --task (valid tasks: "
                           f"{', '.join(TASK_NAMES)})")
     for t in tasks or []:
-        if t not in TASK_NAMES:
-            raise ConfigError(f"unknown task {t!r}; valid: {', '.join(TASK_NAMES)}")
+        check_task_name(t)
     planners = _split_str(planner)
     for p in planners or []:
         if p not in PLANNER_NAMES:

@@ -11,7 +11,7 @@ from rich.table import Table
 from franka_icem.cli._app import app, console, handle_errors
 from franka_icem.errors import ConfigError
 from franka_icem.paths import trajectories_dir
-from franka_icem.tasks import TASK_NAMES
+from franka_icem.tasks import TASK_NAMES, check_task_name
 
 transfer_app = typer.Typer(help="Build the upstream transfer libraries iCEM+TL loads.", no_args_is_help=True)
 app.add_typer(transfer_app, name="transfer")
@@ -38,8 +38,7 @@ def build(
     from franka_icem.plan_task import TASK_DEFAULTS, TaskPlanConfig, plan_task
     from franka_icem.planners import save_transfer_library
 
-    if task not in TASK_NAMES:
-        raise ConfigError(f"unknown task {task!r}; valid: {', '.join(TASK_NAMES)}")
+    check_task_name(task)
     config = TASK_DEFAULTS[task].config.replace(elites=elites)
     request = TaskPlanConfig(task=task, planner=planner, reward=reward, config=config, seed=seed,
                              twin=twin, max_steps=max_steps, record_transfer=True)
@@ -78,8 +77,7 @@ def transfer_score_cmd(
     from franka_icem.planners.transfer import library_search_path
     from franka_icem.transfer_score import transfer_score
 
-    if downstream not in TASK_NAMES:
-        raise ConfigError(f"unknown task {downstream!r}; valid: {', '.join(TASK_NAMES)}")
+    check_task_name(downstream)
     if seeds < 1:
         raise ConfigError(f"--seeds must be >= 1, got {seeds}")
     names = list(upstream)

@@ -50,7 +50,7 @@ from franka_icem.paths import scenes_dir
 from franka_icem.plan_task import TASK_DEFAULTS, TaskPlanConfig
 from franka_icem.planners import PLANNER_NAMES, PlannerConfig, resolve_transfer_library
 from franka_icem.planners.config_file import planner_config_from_dict
-from franka_icem.tasks import TASK_NAMES, TASKS
+from franka_icem.tasks import TASK_NAMES, TASKS, check_task_name
 
 __all__ = [
     "AXIS_KEYS",
@@ -247,9 +247,7 @@ def _check_table(table: Mapping[str, Any], where: str) -> None:
     for key, value in table.items():
         if key in AXIS_KEYS and key != "task" and isinstance(value, dict):
             for task, per_task in value.items():
-                if task not in TASK_NAMES:
-                    raise ConfigError(f"{where}: {key} names unknown task {task!r}; valid: "
-                                      f"{', '.join(TASK_NAMES)}")
+                check_task_name(task, f"{where}: {key} names ")
                 _axis_values(key, per_task, f"{where}: {key}.{task}")
         elif key in AXIS_KEYS:
             _axis_values(key, value, where)
@@ -390,8 +388,7 @@ class ExperimentSpec:
 
     def _resolve(self, values: dict[str, Any], merged: dict[str, Any], seed: int, where: str) -> EpisodeSpec:
         task = values["task"]
-        if task not in TASK_NAMES:
-            raise ConfigError(f"{where}: unknown task {task!r}; valid: {', '.join(TASK_NAMES)}")
+        check_task_name(task, f"{where}: ")
         planner = values.get("planner")
         if planner is not None and planner not in PLANNER_NAMES:
             raise ConfigError(f"{where}: unknown planner {planner!r}; valid: {', '.join(PLANNER_NAMES)}")

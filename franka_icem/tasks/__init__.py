@@ -39,6 +39,7 @@ __all__ = [
     "StateBatch",
     "SuccessConfig",
     "Task",
+    "check_task_name",
     "get_task",
     "object_distances",
     "redesigned_reward",
@@ -56,6 +57,24 @@ TASK_NAMES: tuple[str, ...] = tuple(TASKS)
 """Names of all tasks, simplest first."""
 
 
+def check_task_name(name: object, prefix: str = "") -> str:
+    """The one check of a task name.
+
+    Args:
+        name: the name to check.
+        prefix: put before the message (e.g. the file and field it came from, with ``": "``).
+
+    Returns:
+        ``name``, a key of :data:`TASKS`.
+
+    Raises:
+        ConfigError: if ``name`` is not a task, listing the valid names.
+    """
+    if not isinstance(name, str) or name not in TASKS:
+        raise ConfigError(f"{prefix}unknown task {name!r}; valid: {', '.join(TASK_NAMES)}")
+    return name
+
+
 def get_task(name: str, **kwargs: Any) -> Task:
     """A task instance by name.
 
@@ -68,8 +87,4 @@ def get_task(name: str, **kwargs: Any) -> Task:
     Raises:
         ConfigError: if ``name`` is unknown (the message lists the valid names).
     """
-    try:
-        cls = TASKS[name]
-    except KeyError:
-        raise ConfigError(f"unknown task {name!r}; valid tasks: {', '.join(TASK_NAMES)}") from None
-    return cls(**kwargs)
+    return TASKS[check_task_name(name)](**kwargs)

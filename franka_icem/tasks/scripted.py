@@ -26,7 +26,7 @@ from franka_icem.errors import ConfigError
 from franka_icem.tasks.base import Episode, StateBatch
 
 if TYPE_CHECKING:
-    from franka_icem.twin.config import TwinConfig
+    from franka_icem.scene.config import TwinConfig
 
 __all__ = ["PickPlacePolicy", "PushPolicy", "ReachPolicy", "ScriptedPolicy", "SlidePolicy",
            "scripted_policy"]
@@ -320,6 +320,7 @@ def scripted_policy(task_name: str, cfg: TwinConfig, episode: Episode) -> Script
         return PickPlacePolicy(cfg, episode, release_at_goal=not in_air)
     if task_name in ("stack", "stack3", "shelf1", "shelf2"):
         return PickPlacePolicy(cfg, episode)
-    from franka_icem.tasks import TASK_NAMES
+    from franka_icem.tasks import check_task_name
 
-    raise ConfigError(f"no scripted policy for task {task_name!r}; valid tasks: {', '.join(TASK_NAMES)}")
+    check_task_name(task_name)
+    raise ConfigError(f"no scripted policy for task {task_name!r}")
