@@ -25,9 +25,9 @@ from numpy.typing import NDArray
 
 from franka_icem.errors import ConfigError, RobotUnavailable
 from franka_icem.gripper import HAND_MAX_WIDTH
+from franka_icem.scene.config import TwinConfig
 from franka_icem.tasks import Episode, StateBatch, get_task
 from franka_icem.twin.builder import solid_inertia
-from franka_icem.twin.config import TwinConfig
 
 __all__ = ["SIM_HOST", "SimFinalState", "SimServerConfig", "TaskOutcome", "add_twin_objects", "serve",
            "task_outcome"]

@@ -30,10 +30,10 @@ from franka_icem.replay.contacts import ContactRecorder, GraspWindow, classify_c
 from franka_icem.replay.fr3_scene import FR3Scene, episode_from_dict
 from franka_icem.replay.hand import HandModel
 from franka_icem.replay.report import GripperOutcome, ReplayRecording, ReplayReport
+from franka_icem.scene.config import TwinConfig
 from franka_icem.tasks import Episode, StateBatch
 from franka_icem.timing.retime import timing_summary
 from franka_icem.trajectory_io.timeline import HOLD, estimate_derivatives, timeline_from_trajectory
-from franka_icem.twin.config import TwinConfig
 
 __all__ = ["episode_from_plan", "follow_segments", "path_distances", "replay_file", "replay_trajectory"]
 

@@ -31,7 +31,7 @@ from franka_icem.errors import ConfigError, FrankaIcemError
 from franka_icem.replay.fr3_scene import FR3Scene
 from franka_icem.replay.replayer import episode_from_plan
 from franka_icem.replay.report import ReplayReport
-from franka_icem.twin.config import TwinConfig
+from franka_icem.scene.config import TwinConfig
 
 __all__ = ["CAMERAS", "PlanVideo", "VideoConfig", "VideoError", "render_plan_video", "render_replay_video"]
 

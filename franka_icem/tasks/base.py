@@ -19,7 +19,7 @@ from numpy.typing import NDArray
 from franka_icem.errors import ConfigError
 
 if TYPE_CHECKING:
-    from franka_icem.twin.config import GoalConfig, TwinConfig
+    from franka_icem.scene.config import GoalConfig, TwinConfig
 
 __all__ = ["Episode", "StateBatch", "SuccessConfig", "Task", "object_distances"]
 

@@ -14,7 +14,7 @@ from franka_icem.tasks.redesigned_reward import RedesignedRewardConfig, redesign
 from franka_icem.tasks.staged_reward import StagedRewardConfig, staged_reward
 
 if TYPE_CHECKING:
-    from franka_icem.twin.config import TwinConfig
+    from franka_icem.scene.config import TwinConfig
 
 __all__ = ["PlacementTask"]
 

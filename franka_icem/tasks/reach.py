@@ -12,7 +12,7 @@ from franka_icem.tasks.base import Episode, StateBatch, Task
 from franka_icem.tasks.sampling import sample_goal_xy, sample_lift
 
 if TYPE_CHECKING:
-    from franka_icem.twin.config import TwinConfig
+    from franka_icem.scene.config import TwinConfig
 
 __all__ = ["ReachTask"]
 

@@ -1,7 +1,7 @@
 """Seeded start and goal sampling with the Fetch / construction-env separation rules.
 
 Every function takes a :class:`numpy.random.Generator`; the same generator state gives the same
-draw. Rules (see :class:`~franka_icem.twin.config.SamplingConfig`):
+draw. Rules (see :class:`~franka_icem.scene.config.SamplingConfig`):
 
 - object starts stand on the table at yaw 0 (or at their fixed ``start``), inside their region;
 - each start is at least ``min_gripper_distance`` (xy) from the gripper start (Fetch: 0.1 m);
@@ -22,7 +22,7 @@ from numpy.typing import NDArray
 from franka_icem.errors import ConfigError
 
 if TYPE_CHECKING:
-    from franka_icem.twin.config import GoalConfig, ObjectConfig, TwinConfig
+    from franka_icem.scene.config import GoalConfig, ObjectConfig, TwinConfig
 
 __all__ = [
     "FOOTPRINT_CLEARANCE",

@@ -22,7 +22,7 @@ from franka_icem.tasks.multi_object import PlacementTask
 from franka_icem.tasks.sampling import sample_object_starts
 
 if TYPE_CHECKING:
-    from franka_icem.twin.config import ShelfLayer, TwinConfig
+    from franka_icem.scene.config import ShelfLayer, TwinConfig
 
 __all__ = ["Shelf1Task", "Shelf2Task", "layer_goal"]
 

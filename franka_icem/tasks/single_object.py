@@ -18,7 +18,7 @@ from franka_icem.tasks.sampling import (
 from franka_icem.tasks.staged_reward import transfer_penalty
 
 if TYPE_CHECKING:
-    from franka_icem.twin.config import TwinConfig
+    from franka_icem.scene.config import TwinConfig
 
 __all__ = ["SingleObjectTask"]
 

@@ -17,7 +17,7 @@ from franka_icem.tasks.multi_object import PlacementTask
 from franka_icem.tasks.sampling import object_sizes, sample_goal_xy, sample_object_starts
 
 if TYPE_CHECKING:
-    from franka_icem.twin.config import TwinConfig
+    from franka_icem.scene.config import TwinConfig
 
 __all__ = ["Stack3Task", "StackTask", "tower_goals"]
 

@@ -17,7 +17,7 @@ from numpy.typing import NDArray
 
 from franka_icem.errors import ConfigError
 from franka_icem.limits import FR3_LIMITS, HOME_Q
-from franka_icem.twin.config import TwinConfig
+from franka_icem.scene.config import TwinConfig
 
 __all__ = ["HAND_DOWN_ROTATION", "WorkspaceConfig", "WorkspaceReport", "check_workspace"]
 
