@@ -19,6 +19,7 @@ from franka_icem.errors import ConfigError, ModelError
 from franka_icem.gripper import HAND_MAX_WIDTH
 from franka_icem.joint_trajectory import SAMPLE_PERIOD
 from franka_icem.limits import ARM_JOINT_NAMES, FINGER_JOINT_NAMES, FR3_LIMITS
+from franka_icem.scene.config import TwinConfig
 from franka_icem.tasks import Episode, StateBatch, Task, get_task
 from franka_icem.twin.builder import (
     GOAL_PREFIX,
@@ -27,7 +28,6 @@ from franka_icem.twin.builder import (
     compile_spec,
     place_episode,
 )
-from franka_icem.twin.config import TwinConfig
 
 __all__ = [
     "ARM_BODIES",
@@ -127,7 +127,7 @@ class FR3Scene:
     def __init__(self, cfg: TwinConfig, task: Task | None = None) -> None:
         self.cfg = cfg
         self.task = task or get_task(cfg.task)
-        spec = build_fr3_scene_spec(cfg)
+        spec = build_fr3_scene_spec(cfg, n_goals=max(1, self.task.n_goals))
         spec.option.timestep = SAMPLE_PERIOD
         self.model = compile_spec(spec)
         m = self.model

@@ -23,8 +23,8 @@ import mujoco
 import numpy as np
 
 from franka_icem.errors import ModelError
+from franka_icem.scene.config import ObjectConfig, TwinConfig
 from franka_icem.tasks.base import Episode
-from franka_icem.twin.config import ObjectConfig, TwinConfig
 from franka_icem.twin.hand import HAND_BODY, HAND_TCP_OFFSET, twin_hand_spec
 
 __all__ = [
@@ -255,7 +255,7 @@ def _subtree(body: mujoco.MjsBody) -> list[mujoco.MjsBody]:
     return out
 
 
-def build_twin_spec(cfg: TwinConfig) -> mujoco.MjSpec:
+def build_twin_spec(cfg: TwinConfig, n_goals: int | None = None) -> mujoco.MjSpec:
     """The 4-DoF twin: the Franka Hand on x/y/z slides above the table, plus the environment.
 
     The slide joints ``twin_x/y/z`` are set up so that their ``qpos`` *is* the TCP position in the
@@ -265,6 +265,11 @@ def build_twin_spec(cfg: TwinConfig) -> mujoco.MjSpec:
     60 N; gripper kp 1000 N/m, kv 20 N s/m, 30 N), replacing whatever the hand file sets; the
     finger joints get ``cfg.physics.finger_damping`` and at least :data:`FINGER_ARMATURE`.
     The hand is gravity-compensated, as the real arm holds it.
+
+    Args:
+        cfg: the twin description.
+        n_goals: goal markers to add, the task's number of goals (default: one per object, at
+            least one; the builder knows nothing of the tasks).
 
     Returns:
         The spec (compile with :func:`compile_spec`).
@@ -334,9 +339,7 @@ def build_twin_spec(cfg: TwinConfig) -> mujoco.MjSpec:
                                    size=[0.08, 0.005, 0.0], pos=[0.0, 0.0, cfg.table.top_z + 0.005],
                                    rgba=[0.3, 0.3, 0.3, 1.0])
     _set_contact(base, (0, 0))
-    from franka_icem.tasks import get_task
-
-    add_environment(spec, cfg, n_goals=max(1, get_task(cfg.task).n_goals))
+    add_environment(spec, cfg, n_goals=n_goals)
     _add_hand_clearance(spec, ph.hand_clearance)
     return spec
 
@@ -357,11 +360,15 @@ def _add_hand_clearance(spec: mujoco.MjSpec, clearance: float) -> None:
         ghost.mass = 0.0
 
 
-def build_fr3_scene_spec(cfg: TwinConfig) -> mujoco.MjSpec:
+def build_fr3_scene_spec(cfg: TwinConfig, n_goals: int | None = None) -> mujoco.MjSpec:
     """The FR3 replay scene: our ``robots/fr3`` arm with hand at the origin, same environment.
 
     The physics options (timestep, integrator) are the arm model's own; table, objects, shelf,
     goal markers, cameras and lights come from :func:`add_environment`, as in the twin.
+
+    Args:
+        cfg: the twin description.
+        n_goals: goal markers to add (default: one per object, at least one).
 
     Raises:
         ModelError: if the FR3 model files (``robots/fr3``) are missing or do not parse.
@@ -372,9 +379,7 @@ def build_fr3_scene_spec(cfg: TwinConfig) -> mujoco.MjSpec:
     spec.modelname = f"fr3_{cfg.task}"
     # keep the arm model's own physics options (its servos are tuned for its timestep)
     _set_visual(spec, cfg)
-    from franka_icem.tasks import get_task
-
-    add_environment(spec, cfg, n_goals=max(1, get_task(cfg.task).n_goals))
+    add_environment(spec, cfg, n_goals=n_goals)
     return spec
 
 

@@ -110,7 +110,7 @@ class TwinEnv:
             task.check_config(cfg, origin=f"twin for {cfg.task!r}")
         self.cfg = cfg
         self.task = task
-        self.model = compile_spec(build_twin_spec(cfg))
+        self.model = compile_spec(build_twin_spec(cfg, n_goals=max(1, task.n_goals)))
         self.data = mujoco.MjData(self.model)
         self.substeps = cfg.physics.substeps
         self.control_dt = cfg.physics.control_dt

@@ -17,9 +17,9 @@ import numpy as np
 from numpy.typing import NDArray
 
 from franka_icem.errors import ConfigError, ModelError
+from franka_icem.scene.config import TwinConfig
 from franka_icem.tasks import Episode, get_task
 from franka_icem.twin.builder import build_fr3_scene_spec, compile_spec, place_episode
-from franka_icem.twin.config import TwinConfig
 from franka_icem.twin.env import TwinEnv
 
 __all__ = ["CAMERAS", "RenderConfig", "render_scene", "write_png"]
@@ -61,7 +61,7 @@ class RenderConfig:
 
 
 def _fr3_model_and_data(cfg: TwinConfig, episode: Episode) -> tuple[mujoco.MjModel, mujoco.MjData]:
-    model = compile_spec(build_fr3_scene_spec(cfg))
+    model = compile_spec(build_fr3_scene_spec(cfg, n_goals=max(1, len(episode.goals))))
     data = mujoco.MjData(model)
     try:
         key = model.key("home").id
