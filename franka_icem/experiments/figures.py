@@ -33,7 +33,7 @@ from dataclasses import dataclass
 from pathlib import Path
 from typing import Any
 
-from franka_icem.experiments.report import CellStats
+from franka_icem.experiments.cells import CellStats
 from franka_icem.experiments.stats import wilson_interval
 
 __all__ = ["FIGURES", "FigureSpec", "comparison_sets", "draw_figures"]
