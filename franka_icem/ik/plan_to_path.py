@@ -42,6 +42,7 @@ from franka_icem.ik.config import GripperConfig, IKConfig
 from franka_icem.ik.obstacles import BoxObstacle, default_obstacles
 from franka_icem.joint_path import JointPath, PathSegment
 from franka_icem.limits import ARM_JOINT_NAMES, FR3_LIMITS, HOME_Q
+from franka_icem.robot.fr3_description import MAX_WRIST_REACH, SHOULDER, TCP_TO_FLANGE_FRAME
 
 __all__ = [
     "MAX_WRIST_REACH",
@@ -55,12 +56,6 @@ logger = logging.getLogger(__name__)
 
 Array = NDArray[np.float64]
 
-SHOULDER = np.array([0.0, 0.0, 0.333])
-"""[m] joint 2 axis point (modified DH d1)."""
-TCP_TO_FLANGE_FRAME = 0.107 + 0.1034
-"""[m] TCP to the joint 7 frame origin along the hand axis (flange d + TCP offset)."""
-MAX_WRIST_REACH = float(np.hypot(0.316, 0.0825) + np.hypot(0.384, 0.0825) + 0.088)
-"""[m] largest distance from the shoulder to the joint 7 frame origin (DH: links 3, 5 and a7)."""
 _START_ROUNDS = 200
 """Solver calls (each up to ``max_iterations`` iterations) allowed to reach the first pose."""
 _POSTURE_SETTLED = 1e-4

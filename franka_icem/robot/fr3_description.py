@@ -33,6 +33,9 @@ from franka_icem.limits import ARM_JOINT_NAMES, FINGER_JOINT_NAMES, FR3_LIMITS, 
 
 __all__ = [
     "FR3",
+    "MAX_WRIST_REACH",
+    "SHOULDER",
+    "TCP_TO_FLANGE_FRAME",
     "ArmJoint",
     "Box",
     "Capsule",
@@ -631,3 +634,11 @@ def build_fr3_description(limits: FR3Limits = FR3_LIMITS) -> FR3Description:
 
 FR3: FR3Description = build_fr3_description()
 """The FR3 + Franka Hand that ``robots/fr3`` is generated from."""
+
+# --- reach bounds from the DH table (the IK's first check of a plan) ----------------------------
+SHOULDER = np.array([0.0, 0.0, _DH[0][1]])
+"""[m] joint 2 axis point (modified DH d1)."""
+TCP_TO_FLANGE_FRAME = _FLANGE_D + FR3.hand.tcp_offset
+"""[m] TCP to the joint 7 frame origin along the hand axis (flange d + TCP offset)."""
+MAX_WRIST_REACH = float(np.hypot(_DH[2][1], _DH[3][0]) + np.hypot(_DH[4][1], _DH[4][0]) + _DH[6][0])
+"""[m] largest distance from the shoulder to the joint 7 frame origin (DH: links 3, 5 and a7)."""
