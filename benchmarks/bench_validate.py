@@ -30,7 +30,7 @@ from franka_icem.trajectory_io import (
     timeline_from_trajectory,
     write_trajectory,
 )
-from franka_icem.validation import ValidationConfig, default_obstacles, validate_timeline
+from franka_icem.validation import ValidationConfig, default_scene_boxes, validate_timeline
 from franka_icem.validation.collision_checks import CollisionStats, check_self_collision
 from franka_icem.validation.context import CheckContext
 from tests.trajectory_factory import SAFE_Q, ruckig_segment
@@ -87,7 +87,7 @@ def main() -> None:
     for c in report.checks:  # type: ignore[attr-defined]
         print(f"  {c.name:15s} {c.status:8s} {c.seconds:.3f} s")
 
-    ctx = CheckContext(tl, cfg, default_obstacles())
+    ctx = CheckContext(tl, cfg, default_scene_boxes())
     _ = ctx.model
     stats = CollisionStats()
     t_adv, _ = best(lambda: check_self_collision(ctx, stats), 1)

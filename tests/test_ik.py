@@ -11,7 +11,7 @@ from franka_icem.cartesian_plan import CartesianPlan
 from franka_icem.errors import ConfigError
 from franka_icem.ik import (
     BoxObstacle,
-    GripperConfig,
+    HandActionConfig,
     IKConfig,
     default_obstacles,
     gripper_events,
@@ -55,7 +55,7 @@ def test_config_defaults_and_validation() -> None:
     with pytest.raises(ConfigError, match="posture must have 7"):
         IKConfig(posture=(0.0, 1.0))
     with pytest.raises(ConfigError, match="grasp_force"):
-        GripperConfig(grasp_force=100.0)
+        HandActionConfig(grasp_force=100.0)
 
 
 @pytest.mark.parametrize("yaw", [0.0, 0.7, -2.0])
@@ -136,7 +136,7 @@ def _plan(gripper: list[float], width0: float = 0.08) -> CartesianPlan:
 
 def test_gripper_events_grasp_then_release() -> None:
     plan = _plan([1, 1, -1, -0.5, -1, -1, 0.3, 1, 1])
-    closed, events = gripper_events(plan, GripperConfig())
+    closed, events = gripper_events(plan, HandActionConfig())
     assert not closed
     assert [(e.waypoint, e.close) for e in events] == [(2, True), (6, False)]
     grasp, release = events[0].action, events[1].action
@@ -147,20 +147,20 @@ def test_gripper_events_grasp_then_release() -> None:
 
 def test_gripper_events_debounce_and_empty_close() -> None:
     flicker = _plan([1, -1, 1, 1, -1, -1, -1, 1, 1])
-    _, events = gripper_events(flicker, GripperConfig(min_hold_steps=2))
+    _, events = gripper_events(flicker, HandActionConfig(min_hold_steps=2))
     assert [(e.waypoint, e.close) for e in events] == [(4, True), (7, False)]
-    _, events = gripper_events(flicker, GripperConfig(min_hold_steps=1))
+    _, events = gripper_events(flicker, HandActionConfig(min_hold_steps=1))
     assert [e.waypoint for e in events] == [1, 2, 4, 7]
-    _, events = gripper_events(flicker, GripperConfig())  # default: 3 steps (0.12 s) to count
+    _, events = gripper_events(flicker, HandActionConfig())  # default: 3 steps (0.12 s) to count
     # the final open holds 2 steps only: in the twin the fingers had not moved yet, no hand call
     assert [(e.waypoint, e.close) for e in events] == [(4, True)]
     empty = _plan([1, -1, -1, -1])
     empty = CartesianPlan(tcp=empty.tcp, gripper=empty.gripper,
                           gripper_width=np.array([0.08, 0.0, 0.0, 0.0, 0.0]),
                           actions=empty.actions, dt=0.04, task="t", success=True)
-    _, events = gripper_events(empty, GripperConfig())
+    _, events = gripper_events(empty, HandActionConfig())
     assert events[0].action.kind == "move" and events[0].action.width == 0.0  # nothing to grasp
-    closed, events = gripper_events(_plan([-1, -1], width0=0.0), GripperConfig())
+    closed, events = gripper_events(_plan([-1, -1], width0=0.0), HandActionConfig())
     assert closed and events == []
 
 
@@ -177,7 +177,7 @@ def test_grasp_width_is_what_the_fingers_held_not_a_flicker_at_the_end() -> None
     width[12:] = 0.08
     plan = CartesianPlan(tcp=base.tcp, gripper=base.gripper, gripper_width=width,
                          actions=base.actions, dt=0.04, task="t", success=True)
-    _, events = gripper_events(plan, GripperConfig())
+    _, events = gripper_events(plan, HandActionConfig())
     assert [(e.waypoint, e.close) for e in events] == [(2, True), (11, False)]
     assert events[0].action.kind == "grasp"
     assert events[0].action.width == pytest.approx(0.047)
@@ -194,8 +194,8 @@ def test_an_empty_hand_that_flickers_inside_its_closed_interval_is_no_grasp() ->
     width[:] = [0.08, 0.08, 0.0104, 0.001, 0.0001, 0.0696, 0.0095, 0.0704, 0.079, 0.08, 0.08]
     plan = CartesianPlan(tcp=base.tcp, gripper=base.gripper, gripper_width=width,
                          actions=base.actions, dt=0.04, task="t", success=True)
-    assert float(np.median(width[4:7])) > GripperConfig().epsilon_inner  # the old rule's grasp
-    _, events = gripper_events(plan, GripperConfig())
+    assert float(np.median(width[4:7])) > HandActionConfig().epsilon_inner  # the old rule's grasp
+    _, events = gripper_events(plan, HandActionConfig())
     assert [(e.waypoint, e.close) for e in events] == [(1, True), (6, False)]
     assert events[0].action.kind == "move" and events[0].action.width == 0.0
 

@@ -308,7 +308,7 @@ def test_no_hand_call_grasps_nothing() -> None:
     planner's stray samples do) records no hand call, so its trajectory makes none; the same
     close around a block is one grasp."""
     from franka_icem.cartesian_plan import CartesianPlan
-    from franka_icem.ik.config import GripperConfig
+    from franka_icem.ik.config import HandActionConfig
     from franka_icem.ik.plan_to_path import gripper_events
 
     env = TwinEnv(default_twin("stack"))
@@ -327,7 +327,7 @@ def test_no_hand_call_grasps_nothing() -> None:
     flicker = [np.array([0.0, 0.0, 0.0, -1.0])] * 8 + [np.array([0.0, 0.0, 0.0, 1.0])] * 8
     plan = record(flicker)
     assert np.all(plan.gripper == 1.0) and np.min(plan.gripper_width) > 0.079
-    assert gripper_events(plan, GripperConfig())[1] == []
+    assert gripper_events(plan, HandActionConfig())[1] == []
     # around a block the close goes through: one grasp event
     env.reset(0)
     block = ep.object_start[0, :3]
@@ -335,7 +335,7 @@ def test_no_hand_call_grasps_nothing() -> None:
     env.data.act[env.slide_act_idx] = block
     mujoco.mj_forward(env.model, env.data)
     plan = record([np.array([0.0, 0.0, 0.0, -1.0])] * 10)
-    events = gripper_events(plan, GripperConfig())[1]
+    events = gripper_events(plan, HandActionConfig())[1]
     assert len(events) == 1 and events[0].close and events[0].action.kind == "grasp"
 
 

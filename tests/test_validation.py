@@ -23,10 +23,10 @@ from franka_icem.joint_trajectory import SAMPLE_PERIOD, JointTrajectory, Traject
 from franka_icem.limits import ARM_JOINT_NAMES, HOME_Q, FR3Limits
 from franka_icem.trajectory_io import Timeline, read_timeline, timeline_from_trajectory, write_trajectory
 from franka_icem.validation import (
-    Box,
+    SceneBox,
     ValidationConfig,
     ValidationReport,
-    default_obstacles,
+    default_scene_boxes,
     validate_file,
     validate_timeline,
 )
@@ -305,7 +305,7 @@ def test_table_collision(base_traj: JointTrajectory) -> None:
     tl = _replace_segment(base_traj, 1, [q_low])
     report = validate_timeline(tl, CFG)
     vm = load_validation_model()
-    gm, ids = _scene_model(vm, default_obstacles())
+    gm, ids = _scene_model(vm, default_scene_boxes())
     for g in vm.moving_geoms.tolist():
         gm.addCollisionPair(pin.CollisionPair(g, ids["table"]))
     first, last = tl.segment_rows()[1]
@@ -329,14 +329,14 @@ def test_torque_over_limit_while_holding_a_heavy_object(base: Timeline) -> None:
     vm = load_validation_model()
     grasp_row = base.action_rows[0][0] - 1
     tcp, _ = tcp_poses(vm, base.q[grasp_row])
-    heavy = Box(name="anvil", kind="object", position=tcp[0], half_extents=np.full(3, 0.01), mass=15.0)
-    obstacles = (*default_obstacles(), heavy)
+    heavy = SceneBox(name="anvil", kind="object", position=tcp[0], half_extents=np.full(3, 0.01), mass=15.0)
+    obstacles = (*default_scene_boxes(), heavy)
     report = validate_timeline(base, CFG, obstacles=obstacles)
     (grasp_first, _), (release_first, _) = base.action_rows
     _assert_caught(report, "torque", base.t[grasp_first], base.t[release_first])
     assert all(base.t[grasp_first] <= v.time < base.t[release_first] for v in report.of_kind("torque"))
     light = dataclasses.replace(heavy, mass=0.3)
-    assert "torque" not in validate_timeline(base, CFG, obstacles=(*default_obstacles(), light)).kinds()
+    assert "torque" not in validate_timeline(base, CFG, obstacles=(*default_scene_boxes(), light)).kinds()
 
 
 def test_tcp_speed_over_limit(base_traj: JointTrajectory) -> None:
@@ -429,7 +429,7 @@ def test_conservative_advancement_finds_exactly_the_brute_force_samples(base: Ti
 
     clearance = 0.05
     cfg = dataclasses.replace(CFG, self_collision_clearance=clearance)
-    ctx = CheckContext(base, cfg, default_obstacles())
+    ctx = CheckContext(base, cfg, default_scene_boxes())
     stats = CollisionStats()
     found = check_self_collision(ctx, stats)
     hits = {(r, v.joint) for v in found for r in range(v.sample, v.sample + v.count)}
@@ -491,14 +491,15 @@ def test_fingers_may_touch_objects_but_not_the_hand() -> None:
     pos, rot = tcp_poses(vm, tl.q[:1])
     tcp, down = pos[0], rot[0][:, 2]
     # a flat plate the fingers (open 8 cm, pads 9.5 mm below the TCP) straddle and cut
-    plate = Box(name="plate", kind="object", position=tcp, half_extents=np.array([0.045, 0.045, 0.004]))
-    scene = (*default_obstacles(), plate)
+    plate = SceneBox(name="plate", kind="object", position=tcp, half_extents=np.array([0.045, 0.045, 0.004]))
+    scene = (*default_scene_boxes(), plate)
     assert "obstacle_collision" not in validate_timeline(tl, CFG, obstacles=scene).kinds()
     strict = dataclasses.replace(CFG, finger_object_contact=False)
     hits = validate_timeline(tl, strict, obstacles=scene).of_kind("obstacle_collision")
     assert hits and all("finger" in (v.joint or "") and "plate" in (v.joint or "") for v in hits)
     at_hand = dataclasses.replace(plate, position=tcp - 0.06 * down)  # 6 cm up, at the hand body
-    hits = validate_timeline(tl, CFG, obstacles=(*default_obstacles(), at_hand)).of_kind("obstacle_collision")
+    hits = validate_timeline(tl, CFG, obstacles=(*default_scene_boxes(), at_hand)).of_kind(
+        "obstacle_collision")
     assert any("hand" in (v.joint or "") for v in hits)
 
 
@@ -509,7 +510,7 @@ def test_object_poses_come_from_the_plan_when_it_carries_them() -> None:
     from franka_icem.cartesian_plan import load_plan
     from franka_icem.ik import plan_to_joint_path
     from franka_icem.timing import retime
-    from franka_icem.validation.obstacles import Box
+    from franka_icem.validation.obstacles import SceneBox
 
     plan = load_plan(Path(__file__).parent / "data" / "plans" / "pick_and_place.plan.json")
     assert plan.objects is None
@@ -517,8 +518,8 @@ def test_object_poses_come_from_the_plan_when_it_carries_them() -> None:
     tl = timeline_from_trajectory(retime(path))
     grasp = next(e for e in path.metadata["ik"]["events"] if e["close"])
     start = np.concatenate([plan.tcp[grasp["waypoint"]], [1.0, 0.0, 0.0, 0.0]])  # the block's start
-    block = Box(name="object0", kind="object", position=start[:3], half_extents=np.full(3, 0.025))
-    boxes = (*default_obstacles(), block)
+    block = SceneBox(name="object0", kind="object", position=start[:3], half_extents=np.full(3, 0.025))
+    boxes = (*default_scene_boxes(), block)
     cfg = ValidationConfig()
     guessed = CheckContext(tl, cfg, boxes, plan=plan).phases
     assert any(p.held == "object0" for p in guessed)  # the plan grasps the block

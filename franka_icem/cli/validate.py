@@ -128,7 +128,7 @@ def validate(
 ) -> None:
     """Check a trajectory file against everything the FR3 would reject; exit 0 only if it passes."""
     from franka_icem.cartesian_plan import load_plan
-    from franka_icem.validation.obstacles import Box
+    from franka_icem.validation.obstacles import SceneBox
     from franka_icem.validation.scene import obstacles_from_plan, obstacles_from_twin
     from franka_icem.validation.validator import validate_file
 
@@ -139,7 +139,7 @@ def validate(
 
         check_output_file(report_path, "report file")
     plan_obj = load_plan(plan) if plan is not None else None
-    obstacles: tuple[Box, ...] | None = None
+    obstacles: tuple[SceneBox, ...] | None = None
     if twin is not None:
         obstacles = obstacles_from_twin(twin, plan_obj)
     else:

@@ -13,7 +13,7 @@ from franka_icem.joint_trajectory import JointTrajectory
 from franka_icem.paths import trajectories_dir
 from franka_icem.timing.config import RetimeConfig
 from franka_icem.trajectory_io import default_suffix, read_trajectory
-from franka_icem.validation import Box, ValidationConfig, validate_trajectory
+from franka_icem.validation import SceneBox, ValidationConfig, validate_trajectory
 
 from .exporter import ExportResult, export_trajectory
 
@@ -59,7 +59,7 @@ def default_output(source: Path, fmt: str) -> Path:
     return source.parent / f"{stem}{tag}{default_suffix(fmt)}"
 
 
-def _ik_obstacles(boxes: Sequence[Box]) -> tuple[Any, ...]:
+def _ik_obstacles(boxes: Sequence[SceneBox]) -> tuple[Any, ...]:
     """Table and shelf boxes for the IK (objects are what it must reach, not avoid)."""
     import pinocchio as pin
 
@@ -77,7 +77,7 @@ def _ik_obstacles(boxes: Sequence[Box]) -> tuple[Any, ...]:
 
 
 def trajectory_from_plan(
-    plan: CartesianPlan, start_q: Any = None, obstacles: Sequence[Box] | None = None,
+    plan: CartesianPlan, start_q: Any = None, obstacles: Sequence[SceneBox] | None = None,
     retime_config: RetimeConfig | None = None,
 ) -> tuple[JointTrajectory, dict[str, Any]]:
     """IK (:func:`franka_icem.ik.plan_to_path.plan_to_joint_path`) then time parameterisation
@@ -112,8 +112,8 @@ def trajectory_from_plan(
     return traj, {"ik": dict(path.metadata), "retime": dict(traj.metadata)}
 
 
-def _scene(twin: str | Path | None, obstacles: Sequence[Box] | None,
-           plan: CartesianPlan | None) -> Sequence[Box] | None:
+def _scene(twin: str | Path | None, obstacles: Sequence[SceneBox] | None,
+           plan: CartesianPlan | None) -> Sequence[SceneBox] | None:
     if twin is not None and obstacles is not None:
         raise ConfigError("give either a twin file or obstacles, not both")
     from franka_icem.validation.scene import obstacles_from_plan, obstacles_from_twin
@@ -131,7 +131,7 @@ def export_from_plan(
     out: str | Path | None = None,
     config: ValidationConfig | None = None,
     force: bool = False,
-    obstacles: Sequence[Box] | None = None,
+    obstacles: Sequence[SceneBox] | None = None,
     twin: str | Path | None = None,
     retime_config: RetimeConfig | None = None,
 ) -> ExportResult:
@@ -171,7 +171,7 @@ def export_from_file(
     out: str | Path | None = None,
     config: ValidationConfig | None = None,
     force: bool = False,
-    obstacles: Sequence[Box] | None = None,
+    obstacles: Sequence[SceneBox] | None = None,
     plan_path: str | Path | None = None,
     twin: str | Path | None = None,
 ) -> ExportResult:

@@ -12,7 +12,7 @@ from franka_icem.errors import ConfigError
 from franka_icem.gripper import HAND_MAX_FORCE, HAND_MAX_SPEED, HAND_MAX_WIDTH
 from franka_icem.limits import FR3_LIMITS, FR3Limits
 
-__all__ = ["IK_BACKENDS", "GripperConfig", "IKConfig"]
+__all__ = ["IK_BACKENDS", "HandActionConfig", "IKConfig"]
 
 IK_BACKENDS = ("mink", "placo")
 """Available differential-IK backends."""
@@ -24,7 +24,7 @@ def _positive(name: str, value: float) -> None:
 
 
 @dataclass(frozen=True)
-class GripperConfig:
+class HandActionConfig:
     """How the plan's gripper commands become Franka Hand calls between arm segments.
 
     A gripper event is a change of the plan's command sign (> 0 opens, <= 0 closes) that then
@@ -137,7 +137,7 @@ class IKConfig:
     collision_detection_distance: float = 0.05
     damping: float = 1e-9
     solver: str = "daqp"
-    gripper: GripperConfig = field(default_factory=lambda: GripperConfig())
+    gripper: HandActionConfig = field(default_factory=lambda: HandActionConfig())
 
     def __post_init__(self) -> None:
         if self.backend not in IK_BACKENDS:

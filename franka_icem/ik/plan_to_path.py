@@ -38,7 +38,7 @@ from franka_icem.cartesian_plan import CartesianPlan
 from franka_icem.errors import ConfigError, IKError
 from franka_icem.gripper import HAND_MAX_WIDTH, GripperAction
 from franka_icem.ik.base import IKBackend, TrackingError, TrackingReport, orientation_error
-from franka_icem.ik.config import GripperConfig, IKConfig
+from franka_icem.ik.config import HandActionConfig, IKConfig
 from franka_icem.ik.obstacles import BoxObstacle, default_obstacles
 from franka_icem.joint_path import JointPath, PathSegment
 from franka_icem.limits import ARM_JOINT_NAMES, FR3_LIMITS, HOME_Q
@@ -98,7 +98,7 @@ def make_backend(config: IKConfig, obstacles: Sequence[BoxObstacle]) -> IKBacken
 
 
 # --- gripper events ------------------------------------------------------------------------------
-def _hand_action(close: bool, width_from: float, width: float, cfg: GripperConfig) -> GripperAction:
+def _hand_action(close: bool, width_from: float, width: float, cfg: HandActionConfig) -> GripperAction:
     width = float(np.clip(width, 0.0, HAND_MAX_WIDTH))
     duration = abs(width - width_from) / cfg.speed + cfg.settle_time
     if close and width > cfg.epsilon_inner:
@@ -124,7 +124,7 @@ def _held_width(width: Array, commands: NDArray[np.bool_], start: int, until: in
     return float(np.median(width[min(start + hold, until):until + 1]))
 
 
-def gripper_events(plan: CartesianPlan, cfg: GripperConfig) -> tuple[bool, list[GripperEvent]]:
+def gripper_events(plan: CartesianPlan, cfg: HandActionConfig) -> tuple[bool, list[GripperEvent]]:
     """The plan's gripper events.
 
     The hand starts closed when the twin's initial finger opening is below half the stroke,

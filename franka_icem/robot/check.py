@@ -1,6 +1,6 @@
 """Consistency checks of the FR3 model files (``franka-icem model check``).
 
-Each check returns a :class:`CheckResult`; :func:`check_model_files` runs them all on a model
+Each check returns a :class:`ModelCheckResult`; :func:`check_model_files` runs them all on a model
 directory and returns a :class:`ModelCheckReport` whose ``passed`` is the verdict.
 """
 
@@ -25,9 +25,9 @@ if TYPE_CHECKING:
     import pinocchio
 
 __all__ = [
-    "CheckResult",
     "ModelCheckConfig",
     "ModelCheckReport",
+    "ModelCheckResult",
     "check_model_files",
     "mujoco_frames",
     "pinocchio_frames",
@@ -71,7 +71,7 @@ class ModelCheckConfig:
 
 
 @dataclass(frozen=True)
-class CheckResult:
+class ModelCheckResult:
     """One check: its name, verdict and a one-line detail with the measured numbers."""
 
     name: str
@@ -89,7 +89,7 @@ class ModelCheckReport:
     """
 
     model_dir: Path
-    results: tuple[CheckResult, ...]
+    results: tuple[ModelCheckResult, ...]
 
     @property
     def passed(self) -> bool:
@@ -97,7 +97,7 @@ class ModelCheckReport:
         return all(r.passed for r in self.results)
 
     @property
-    def failures(self) -> tuple[CheckResult, ...]:
+    def failures(self) -> tuple[ModelCheckResult, ...]:
         """The checks that failed."""
         return tuple(r for r in self.results if not r.passed)
 
@@ -217,13 +217,13 @@ def simulate_from_home(model: mujoco.MjModel, seconds: float) -> tuple[int, dict
 
 
 # --- the checks ----------------------------------------------------------------------------------
-def _check_files_current(model_dir: Path, desc: FR3Description) -> CheckResult:
+def _check_files_current(model_dir: Path, desc: FR3Description) -> ModelCheckResult:
     stale = stale_model_files(model_dir, desc)
     detail = "match the description" if not stale else f"stale or missing: {', '.join(stale)}"
-    return CheckResult("files up to date", not stale, detail)
+    return ModelCheckResult("files up to date", not stale, detail)
 
 
-def _check_scenes(model_dir: Path, config: ModelCheckConfig) -> list[CheckResult]:
+def _check_scenes(model_dir: Path, config: ModelCheckConfig) -> list[ModelCheckResult]:
     import mujoco
 
     out = []
@@ -232,18 +232,18 @@ def _check_scenes(model_dir: Path, config: ModelCheckConfig) -> list[CheckResult
         try:
             model = mujoco.MjModel.from_xml_path(str(path))
         except ValueError as exc:
-            out.append(CheckResult(f"{name} compiles and steps", False, f"compile error: {exc}"))
+            out.append(ModelCheckResult(f"{name} compiles and steps", False, f"compile error: {exc}"))
             continue
         steps, warnings = simulate_from_home(model, config.sim_seconds)
         ok = not warnings
         detail = f"{steps} steps of {model.opt.timestep:g} s, " + (
             f"warnings {warnings}" if warnings else "no warnings"
         )
-        out.append(CheckResult(f"{name} compiles and steps", ok, detail))
+        out.append(ModelCheckResult(f"{name} compiles and steps", ok, detail))
     return out
 
 
-def _check_home(model_dir: Path, desc: FR3Description) -> list[CheckResult]:
+def _check_home(model_dir: Path, desc: FR3Description) -> list[ModelCheckResult]:
     import mujoco
     import pinocchio as pin
 
@@ -257,7 +257,7 @@ def _check_home(model_dir: Path, desc: FR3Description) -> list[CheckResult]:
         for c in data.contact[: data.ncon]
     })
     own = [p for p in pairs if p[0] in robot and p[1] in robot]
-    results = [CheckResult("home: no MuJoCo self-contact", not own,
+    results = [ModelCheckResult("home: no MuJoCo self-contact", not own,
                            f"contacts {own}" if own else f"{data.ncon} contacts")]
 
     urdf = str(model_dir / "fr3.urdf")
@@ -276,15 +276,15 @@ def _check_home(model_dir: Path, desc: FR3Description) -> list[CheckResult]:
         if gdata.collisionResults[k].isCollision()
     ]
     detail = f"{len(gmodel.collisionPairs)} geometry pairs checked" + (f", hits {hits}" if hits else "")
-    results.append(CheckResult("home: no pinocchio/coal self-collision", not hits, detail))
+    results.append(ModelCheckResult("home: no pinocchio/coal self-collision", not hits, detail))
 
     tcp_z = data.site("tcp").xmat.reshape(3, 3)[:, 2]
     err = float(np.linalg.norm(tcp_z - np.array([0.0, 0.0, -1.0])))
-    results.append(CheckResult("home: TCP points down", err < 1e-6, f"|z_tcp - (0,0,-1)| = {err:.1e}"))
+    results.append(ModelCheckResult("home: TCP points down", err < 1e-6, f"|z_tcp - (0,0,-1)| = {err:.1e}"))
     return results
 
 
-def _check_fk(model_dir: Path, desc: FR3Description, config: ModelCheckConfig) -> CheckResult:
+def _check_fk(model_dir: Path, desc: FR3Description, config: ModelCheckConfig) -> ModelCheckResult:
     import mujoco
     import pinocchio as pin
 
@@ -294,21 +294,21 @@ def _check_fk(model_dir: Path, desc: FR3Description, config: ModelCheckConfig) -
     dp = float(np.max(np.linalg.norm(mpos - ppos, axis=-1)))
     dr = float(np.max(rotation_angle(mrot, prot)))
     ok = dp <= config.fk_tolerance and dr <= config.fk_tolerance
-    return CheckResult(
+    return ModelCheckResult(
         "FK MuJoCo vs pinocchio",
         ok,
         f"{len(q)} configurations, flange + TCP: max {dp:.1e} m, {dr:.1e} rad",
     )
 
 
-def _check_limits(desc: FR3Description) -> CheckResult:
+def _check_limits(desc: FR3Description) -> ModelCheckResult:
     lo = np.array([j.q_min for j in desc.joints])
     hi = np.array([j.q_max for j in desc.joints])
     inside = all(
         bool(np.all(lo >= table[0]) and np.all(hi <= table[1]))
         for table in (POSITION_TABLE_2025, POSITION_TABLE_2022)
     )
-    return CheckResult("joint ranges inside both tables", inside,
+    return ModelCheckResult("joint ranges inside both tables", inside,
                        "2025 and 2022 position tables" if inside else "a range exceeds a table")
 
 
@@ -327,7 +327,7 @@ def check_model_files(model_dir: str | Path | None = None, config: ModelCheckCon
     results += _check_scenes(folder, cfg)
     missing = [n for n in ("fr3.xml", "fr3.urdf", "fr3.srdf") if not (folder / n).is_file()]
     if missing:
-        results.append(CheckResult("model files present", False, f"missing: {', '.join(missing)}"))
+        results.append(ModelCheckResult("model files present", False, f"missing: {', '.join(missing)}"))
     else:
         results += _check_home(folder, desc)
         results.append(_check_fk(folder, desc, cfg))

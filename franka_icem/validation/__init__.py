@@ -7,19 +7,19 @@ family (kinematics, dynamics, self-collision, obstacles, Cartesian, plan) on the
 from __future__ import annotations
 
 from franka_icem.validation.config import CHECK_FAMILIES, ValidationConfig
-from franka_icem.validation.obstacles import Box, default_obstacles
+from franka_icem.validation.obstacles import SceneBox, default_scene_boxes
 from franka_icem.validation.report import KINDS, CheckResult, ValidationReport, Violation
 from franka_icem.validation.validator import validate_file, validate_timeline, validate_trajectory
 
 __all__ = [
     "CHECK_FAMILIES",
     "KINDS",
-    "Box",
     "CheckResult",
+    "SceneBox",
     "ValidationConfig",
     "ValidationReport",
     "Violation",
-    "default_obstacles",
+    "default_scene_boxes",
     "validate_file",
     "validate_timeline",
     "validate_trajectory",

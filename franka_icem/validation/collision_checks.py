@@ -22,7 +22,7 @@ from numpy.typing import NDArray
 
 from franka_icem.trajectory_io.timeline import Timeline
 from franka_icem.validation.context import CheckContext
-from franka_icem.validation.obstacles import Box
+from franka_icem.validation.obstacles import SceneBox
 from franka_icem.validation.report import Violation
 from franka_icem.validation.robot_model import ValidationModel
 
@@ -208,7 +208,7 @@ def check_self_collision(ctx: CheckContext, stats: CollisionStats | None = None)
     return _violations("self_collision", bad, names, ctx.cfg.self_collision_clearance, ctx.tl)
 
 
-def _scene_model(vm: ValidationModel, boxes: tuple[Box, ...]) -> tuple[Any, dict[str, int]]:
+def _scene_model(vm: ValidationModel, boxes: tuple[SceneBox, ...]) -> tuple[Any, dict[str, int]]:
     """A copy of the robot's geometry model with the boxes added on the universe."""
     import coal
     import pinocchio as pin

@@ -25,7 +25,7 @@ from numpy.typing import NDArray
 from franka_icem.cartesian_plan import CartesianPlan
 from franka_icem.trajectory_io.timeline import HOLD, Timeline
 from franka_icem.validation.config import ValidationConfig
-from franka_icem.validation.obstacles import Box
+from franka_icem.validation.obstacles import SceneBox
 from franka_icem.validation.report import Violation
 from franka_icem.validation.robot_model import ValidationModel, load_validation_model
 from franka_icem.validation.scene import quat_to_matrix
@@ -94,7 +94,7 @@ class CheckContext:
 
     tl: Timeline
     cfg: ValidationConfig
-    boxes: tuple[Box, ...]
+    boxes: tuple[SceneBox, ...]
     notes: list[Violation] = field(default_factory=list)
     plan: CartesianPlan | None = None
 
@@ -116,7 +116,7 @@ class CheckContext:
         """TCP positions (N, 3) and rotations (N, 3, 3) of every row."""
         return tcp_poses(self.model, self.tl.q, self.widths)
 
-    def _payload(self, obj: Box | None) -> float:
+    def _payload(self, obj: SceneBox | None) -> float:
         if self.cfg.payload_mass is not None:
             return self.cfg.payload_mass
         if obj is not None and obj.mass > 0:
@@ -215,7 +215,7 @@ class CheckContext:
         return out
 
     @staticmethod
-    def _pick(objects: dict[str, Array], by_name: dict[str, Box], tcp: Array) -> str | None:
+    def _pick(objects: dict[str, Array], by_name: dict[str, SceneBox], tcp: Array) -> str | None:
         best, best_d = None, np.inf
         for name, T in objects.items():
             local = T[:3, :3].T @ (tcp - T[:3, 3])

@@ -10,13 +10,13 @@ from numpy.typing import NDArray
 
 from franka_icem.errors import ConfigError
 
-__all__ = ["Box", "default_obstacles"]
+__all__ = ["SceneBox", "default_scene_boxes"]
 
 Array = NDArray[np.float64]
 
 
 @dataclass(frozen=True)
-class Box:
+class SceneBox:
     """An axis-aligned-in-its-own-frame box.
 
     Attributes:
@@ -70,7 +70,7 @@ class Box:
                 "mass": self.mass}
 
 
-def default_obstacles() -> tuple[Box, ...]:
+def default_scene_boxes() -> tuple[SceneBox, ...]:
     """A table top at z = 0 under the robot (2 m x 2 m, 5 cm thick), when no scene is given."""
-    return (Box(name="table", kind="table", position=np.array([0.0, 0.0, -0.025]),
+    return (SceneBox(name="table", kind="table", position=np.array([0.0, 0.0, -0.025]),
                 half_extents=np.array([1.0, 1.0, 0.025])),)

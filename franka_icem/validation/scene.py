@@ -19,7 +19,7 @@ from numpy.typing import NDArray
 
 from franka_icem.cartesian_plan import CartesianPlan
 from franka_icem.errors import ConfigError
-from franka_icem.validation.obstacles import Box
+from franka_icem.validation.obstacles import SceneBox
 
 __all__ = ["obstacles_from_plan", "obstacles_from_twin", "obstacles_from_twin_config", "quat_to_matrix"]
 
@@ -43,24 +43,24 @@ def _yaw(angle: float) -> Array:
     return np.array([[c, -s, 0.0], [s, c, 0.0], [0.0, 0.0, 1.0]])
 
 
-def obstacles_from_twin_config(cfg: Any, plan: CartesianPlan | None = None) -> tuple[Box, ...]:
+def obstacles_from_twin_config(cfg: Any, plan: CartesianPlan | None = None) -> tuple[SceneBox, ...]:
     """Boxes of a :class:`franka_icem.twin.config.TwinConfig` (see the module docstring)."""
     t = cfg.table
     top = float(t.center[2])
-    boxes = [Box(name="table", kind="table",
+    boxes = [SceneBox(name="table", kind="table",
                  position=np.array([t.center[0], t.center[1], top - 0.5 * t.size[2]]),
                  half_extents=0.5 * np.asarray(t.size, dtype=np.float64), rotation=_yaw(t.yaw))]
     if cfg.shelf is not None:
         sh = cfg.shelf
         for k, layer in enumerate(sh.layers):
             c, s = np.asarray(layer.center, dtype=np.float64), np.asarray(layer.size, dtype=np.float64)
-            boxes.append(Box(name=f"shelf_layer{k}", kind="shelf",
+            boxes.append(SceneBox(name=f"shelf_layer{k}", kind="shelf",
                              position=np.array([c[0], c[1], c[2] - 0.5 * s[2]]), half_extents=0.5 * s))
             post_h = c[2] - s[2] - top
             if sh.post_size > 0 and post_h > 0:
                 half = 0.5 * sh.post_size
                 for m, (sx, sy) in enumerate(((-1, -1), (-1, 1), (1, -1), (1, 1))):
-                    boxes.append(Box(
+                    boxes.append(SceneBox(
                         name=f"shelf_layer{k}_post{m}", kind="shelf",
                         position=np.array([c[0] + sx * (0.5 * s[0] - half), c[1] + sy * (0.5 * s[1] - half),
                                            top + 0.5 * post_h]),
@@ -82,12 +82,12 @@ def obstacles_from_twin_config(cfg: Any, plan: CartesianPlan | None = None) -> t
             logger.warning("object %d of the twin has a sampled start and the plan does not say where it "
                            "was; it is not checked as an obstacle", i)
             continue
-        boxes.append(Box(name=f"object{i}", kind="object", position=position, half_extents=0.5 * size,
+        boxes.append(SceneBox(name=f"object{i}", kind="object", position=position, half_extents=0.5 * size,
                          rotation=rotation, mass=float(obj.mass)))
     return tuple(boxes)
 
 
-def obstacles_from_twin(path: str | Path, plan: CartesianPlan | None = None) -> tuple[Box, ...]:
+def obstacles_from_twin(path: str | Path, plan: CartesianPlan | None = None) -> tuple[SceneBox, ...]:
     """The boxes of a twin config file (TOML), in the FR3 base frame.
 
     Raises:
@@ -108,7 +108,7 @@ def _namespace(value: Any) -> Any:
     return value
 
 
-def obstacles_from_plan(plan: CartesianPlan) -> tuple[Box, ...] | None:
+def obstacles_from_plan(plan: CartesianPlan) -> tuple[SceneBox, ...] | None:
     """The scene a plan was made in, from its metadata (``metadata["twin"]``, the planner's copy
     of the twin config, and ``metadata["episode"]``), or None when the plan does not carry it.
 

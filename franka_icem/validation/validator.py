@@ -28,7 +28,7 @@ from franka_icem.validation.kinematic_checks import (
     check_rest_and_continuity,
     check_structure,
 )
-from franka_icem.validation.obstacles import Box, default_obstacles
+from franka_icem.validation.obstacles import SceneBox, default_scene_boxes
 from franka_icem.validation.report import CheckResult, ValidationReport, Violation
 
 __all__ = ["validate_file", "validate_timeline", "validate_trajectory"]
@@ -40,7 +40,7 @@ def validate_trajectory(
     traj: JointTrajectory,
     config: ValidationConfig | None = None,
     plan: CartesianPlan | None = None,
-    obstacles: Sequence[Box] | None = None,
+    obstacles: Sequence[SceneBox] | None = None,
 ) -> ValidationReport:
     """Check a trajectory against everything the FR3 would reject or that could hurt it.
 
@@ -62,7 +62,7 @@ def validate_file(
     config: ValidationConfig | None = None,
     fmt: str | None = None,
     plan: CartesianPlan | None = None,
-    obstacles: Sequence[Box] | None = None,
+    obstacles: Sequence[SceneBox] | None = None,
 ) -> ValidationReport:
     """Validate a trajectory file of any supported format (see :func:`read_timeline`).
 
@@ -76,11 +76,11 @@ def validate_timeline(
     tl: Timeline,
     config: ValidationConfig | None = None,
     plan: CartesianPlan | None = None,
-    obstacles: Sequence[Box] | None = None,
+    obstacles: Sequence[SceneBox] | None = None,
 ) -> ValidationReport:
     """Validate rows as a file holds them (see :func:`validate_trajectory`)."""
     cfg = config or ValidationConfig()
-    boxes = tuple(default_obstacles() if obstacles is None else obstacles)
+    boxes = tuple(default_scene_boxes() if obstacles is None else obstacles)
     errors: list[Violation] = []
     warnings: list[Violation] = []
     checks: list[CheckResult] = []
