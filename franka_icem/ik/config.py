@@ -7,6 +7,7 @@ from typing import Any, Literal
 
 import numpy as np
 
+from franka_icem.arguments import check_positive
 from franka_icem.contact_rules import CLEARANCE
 from franka_icem.errors import ConfigError
 from franka_icem.gripper import HAND_MAX_FORCE, HAND_MAX_SPEED, HAND_MAX_WIDTH
@@ -16,11 +17,6 @@ __all__ = ["IK_BACKENDS", "HandActionConfig", "IKConfig"]
 
 IK_BACKENDS = ("mink", "placo")
 """Available differential-IK backends."""
-
-
-def _positive(name: str, value: float) -> None:
-    if not (np.isfinite(value) and value > 0.0):
-        raise ConfigError(f"{name} must be a positive number, got {value!r}")
 
 
 @dataclass(frozen=True)
@@ -146,7 +142,7 @@ class IKConfig:
                      "max_joint_step", "interpolation_tolerance", "position_cost",
                      "orientation_cost", "min_distance_from_limits", "step_dt",
                      "collision_detection_distance"):
-            _positive(name, getattr(self, name))
+            check_positive(name, getattr(self, name))
         if not (np.isfinite(self.obstacle_tolerance_pos)
                 and self.obstacle_tolerance_pos >= self.tolerance_pos):
             raise ConfigError(

@@ -7,6 +7,7 @@ from typing import Any, Literal
 
 import numpy as np
 
+from franka_icem.arguments import check_positive
 from franka_icem.contact_rules import MIN_CONTACT_FORCE, MIN_PENETRATION, PUSHING_TASKS, SETTLE_TIME
 from franka_icem.errors import ConfigError
 
@@ -20,11 +21,6 @@ FEEDFORWARD_MODES: tuple[str, ...] = ("velocity", "none")
 def _nonnegative(name: str, value: float) -> None:
     if not (np.isfinite(value) and value >= 0.0):
         raise ConfigError(f"ReplayConfig.{name} must be a number >= 0, got {value!r}")
-
-
-def _positive(name: str, value: float) -> None:
-    if not (np.isfinite(value) and value > 0.0):
-        raise ConfigError(f"ReplayConfig.{name} must be a number > 0, got {value!r}")
 
 
 @dataclass(frozen=True)
@@ -98,7 +94,7 @@ class ReplayConfig:
         if self.feedforward not in FEEDFORWARD_MODES:
             raise ConfigError(f"ReplayConfig.feedforward must be one of {', '.join(FEEDFORWARD_MODES)}, "
                               f"got {self.feedforward!r}")
-        _positive("hand_force", self.hand_force)
+        check_positive("ReplayConfig.hand_force", self.hand_force)
         for name in ("settle_time", "grasp_target_radius", "min_contact_force", "min_penetration",
                      "joint_tracking_tolerance", "tcp_tracking_tolerance", "joint_limit_margin",
                      "plan_tolerance"):

@@ -6,6 +6,7 @@ from dataclasses import dataclass
 
 import numpy as np
 
+from franka_icem.arguments import check_positive
 from franka_icem.errors import ConfigError
 from franka_icem.limits import FR3_LIMITS, FR3Limits
 
@@ -15,11 +16,6 @@ __all__ = ["RetimeConfig"]
 def _fraction(name: str, value: float) -> None:
     if not (np.isfinite(value) and 0.0 < value <= 1.0):
         raise ConfigError(f"{name} must lie in (0, 1], got {value!r}")
-
-
-def _positive(name: str, value: float) -> None:
-    if not (np.isfinite(value) and value > 0.0):
-        raise ConfigError(f"{name} must be a positive number, got {value!r}")
 
 
 @dataclass(frozen=True)
@@ -109,7 +105,7 @@ class RetimeConfig:
             _fraction(name, getattr(self, name))
         for name in ("grid_step", "max_window", "max_path_deviation", "straight_tolerance",
                      "plan_grid_period"):
-            _positive(name, getattr(self, name))
+            check_positive(name, getattr(self, name))
         if not (np.isfinite(self.position_padding) and self.position_padding >= 0.0):
             raise ConfigError(f"position_padding must be >= 0 [rad], got {self.position_padding!r}")
         if self.min_gridpoints < 2 or self.max_gridpoints < self.min_gridpoints:
