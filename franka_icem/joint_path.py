@@ -13,7 +13,19 @@ from numpy.typing import NDArray
 from franka_icem.errors import TrajectoryFormatError
 from franka_icem.gripper import GripperAction
 
-__all__ = ["JOINT_PATH_FORMAT", "JointPath", "PathSegment", "load_joint_path", "save_joint_path"]
+__all__ = [
+    "JOINT_PATH_FORMAT",
+    "SEGMENT_KINDS",
+    "JointPath",
+    "PathSegment",
+    "SegmentKind",
+    "load_joint_path",
+    "save_joint_path",
+]
+
+SegmentKind = Literal["move", "follow"]
+"""How an arm segment moves: ``"move"`` (state to state) or ``"follow"`` (along the plan's path)."""
+SEGMENT_KINDS: tuple[SegmentKind, ...] = ("move", "follow")
 
 JOINT_PATH_FORMAT = "franka-icem/joint-path/1"
 
@@ -35,7 +47,7 @@ class PathSegment:
     """
 
     q: Array
-    kind: Literal["move", "follow"]
+    kind: SegmentKind
     tcp_target: Array
     plan_index: Array
 

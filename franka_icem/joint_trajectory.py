@@ -3,7 +3,7 @@
 from __future__ import annotations
 
 import json
-from dataclasses import dataclass, field
+from dataclasses import dataclass, field, replace
 from pathlib import Path
 from typing import Any
 
@@ -12,6 +12,7 @@ from numpy.typing import NDArray
 
 from franka_icem.errors import TrajectoryFormatError
 from franka_icem.gripper import GripperAction
+from franka_icem.joint_path import SEGMENT_KINDS, SegmentKind
 
 __all__ = [
     "SAMPLE_PERIOD",
@@ -19,6 +20,7 @@ __all__ = [
     "JointTrajectory",
     "TrajectorySegment",
     "load_trajectory_json",
+    "recorded_segment_kinds",
     "save_trajectory_json",
 ]
 
@@ -30,6 +32,25 @@ SAMPLE_PERIOD = 0.001
 Array = NDArray[np.float64]
 
 
+def recorded_segment_kinds(metadata: Any, n: int) -> tuple[SegmentKind, ...] | None:
+    """The segment kinds a trajectory's metadata records (``retime.segments[i].kind``, as
+    :func:`franka_icem.timing.retime.retime` writes it and every format with metadata keeps it).
+
+    Args:
+        metadata: the trajectory's metadata.
+        n: its number of segments.
+
+    Returns:
+        One kind per segment, or None when the metadata does not record all ``n`` of them.
+    """
+    retime = metadata.get("retime") if isinstance(metadata, dict) else None
+    timing = retime.get("segments") if isinstance(retime, dict) else None
+    if not (isinstance(timing, list) and len(timing) == n
+            and all(isinstance(s, dict) and s.get("kind") in SEGMENT_KINDS for s in timing)):
+        return None
+    return tuple(s["kind"] for s in timing)
+
+
 @dataclass(frozen=True)
 class TrajectorySegment:
     """One timed arm segment, sampled every 1 ms from rest to rest.
@@ -38,11 +59,15 @@ class TrajectorySegment:
         q: (N, 7) [rad] commanded positions; row k is at time k * 1 ms from the segment start.
         dq: (N, 7) [rad/s] commanded velocities.
         ddq: (N, 7) [rad/s^2] commanded accelerations.
+        kind: the path segment's kind (``"move"`` or ``"follow"``), or None when unknown (a file
+            that does not record it). Not part of :meth:`to_dict`: files keep it in the
+            trajectory's retiming metadata, which :class:`JointTrajectory` reads it back from.
     """
 
     q: Array
     dq: Array
     ddq: Array
+    kind: SegmentKind | None = None
 
     def __post_init__(self) -> None:
         arrays = {}
@@ -59,6 +84,9 @@ class TrajectorySegment:
         for name, arr in arrays.items():
             arr.setflags(write=False)
             object.__setattr__(self, name, arr)
+        if self.kind is not None and self.kind not in SEGMENT_KINDS:
+            raise TrajectoryFormatError(f"segment kind must be one of {', '.join(SEGMENT_KINDS)} or None, "
+                                        f"got {self.kind!r}")
 
     def to_dict(self) -> dict[str, Any]:
         """JSON-ready dictionary."""
@@ -121,6 +149,11 @@ class JointTrajectory:
             raise TrajectoryFormatError(
                 f"{n} segments need {n - 1} or {n} gripper actions, got {len(self.gripper_actions)}"
             )
+        kinds = recorded_segment_kinds(self.metadata, n)
+        if kinds is not None and any(seg.kind is None for seg in self.segments):
+            object.__setattr__(self, "segments", tuple(
+                seg if seg.kind is not None else replace(seg, kind=kind)
+                for seg, kind in zip(self.segments, kinds, strict=True)))
 
     def to_dict(self) -> dict[str, Any]:
         """JSON-ready dictionary (the ``json`` file format)."""

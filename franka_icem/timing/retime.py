@@ -220,7 +220,7 @@ def retime_segment(
                 plan_duration=plan_duration,
                 time_scale=(duration / plan_duration if plan_duration else None),
             )
-            return TrajectorySegment(q=q, dq=dq, ddq=ddq), timing
+            return TrajectorySegment(q=q, dq=dq, ddq=ddq, kind=seg.kind), timing
         problem = check.summary() if not check.passed else (
             f"samples leave the path by {deviation:.3g} rad (max_path_deviation "
             f"{config.max_path_deviation:g} rad)"
@@ -265,7 +265,7 @@ def retime(path: JointPath, config: RetimeConfig | None = None) -> JointTrajecto
         if segments:  # join exactly: the path's ends are the same configuration
             q = out.q.copy()
             q[0] = segments[-1].q[-1]
-            out = TrajectorySegment(q=q, dq=out.dq, ddq=out.ddq)
+            out = TrajectorySegment(q=q, dq=out.dq, ddq=out.ddq, kind=out.kind)
         segments.append(out)
         timings.append(timing)
     metadata = dict(path.metadata)
