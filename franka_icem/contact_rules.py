@@ -74,7 +74,7 @@ def grasp_windows(events: Sequence[HandEvent], end: int) -> list[tuple[int, int,
     to the end of the retreat after the next opening call, i.e. the next hand call after it
     (``end`` when there is none); a closing call before any opening ends it there. So the fingers
     may touch the object they go on to grasp on their way to it, and the one they let go until
-    they have retreated from it (the FR3 replay's rule, ``replay.replayer._grasp_windows``, in
+    they have retreated from it (the FR3 replay's rule, ``replay.judges.grasp_windows``, in
     rows of the trajectory).
 
     Args:

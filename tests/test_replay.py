@@ -42,7 +42,8 @@ from franka_icem.replay import (
     twin_for_plan,
 )
 from franka_icem.replay.contacts import ContactRecorder, classify_contacts
-from franka_icem.replay.replayer import _grasp_windows, path_distances
+from franka_icem.replay.judges import grasp_windows as _grasp_windows
+from franka_icem.replay.replayer import path_distances
 from franka_icem.replay.sources import twin_from_record
 from franka_icem.trajectory_io import write_trajectory
 from franka_icem.twin import TwinEnv, default_twin
