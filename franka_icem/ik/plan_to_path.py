@@ -375,6 +375,68 @@ def _check_start_q(start_q: Array | Sequence[float] | None) -> Array:
     return q
 
 
+def _path_segments(plan: CartesianPlan, move: Array, tracked: list[_Tracked]) -> list[PathSegment]:
+    """The ``"move"`` from the start to the plan's first pose, then one ``"follow"`` per stretch."""
+    nan3 = np.full(3, np.nan)
+    move_target = np.vstack([np.repeat(nan3[None, :], move.shape[0] - 1, axis=0), plan.tcp[0]])
+    segments = [PathSegment(q=move, kind="move", tcp_target=move_target,
+                            plan_index=np.zeros(move.shape[0]))]
+    for tr in tracked:
+        segments.append(PathSegment(q=np.asarray(tr.q), kind="follow", tcp_target=np.asarray(tr.target),
+                                    plan_index=np.asarray(tr.index)))
+    return segments
+
+
+def _gripper_actions(plan: CartesianPlan, config: IKConfig, initially_closed: bool,
+                     events: list[GripperEvent]) -> list[GripperAction]:
+    """Action 0 puts the hand in the plan's starting state; one more per event after waypoint 0."""
+    first_event = events[0] if events and events[0].waypoint == 0 else None
+    if first_event is not None:
+        initial_action = first_event.action
+    else:
+        w0 = float(plan.gripper_width[0])
+        width = w0 if initially_closed else config.gripper.open_width
+        initial_action = _hand_action(initially_closed, w0, width, config.gripper)
+    actions = [initial_action] + [e.action for e in events if e.waypoint > 0]
+    if plan.num_steps == 0:
+        actions = []
+    return actions
+
+
+def _tracking_report(plan: CartesianPlan, config: IKConfig, backend: IKBackend, q_first: Array,
+                     tracked: list[_Tracked]) -> TrackingReport:
+    """The report per plan waypoint (each appears once as a target; cut waypoints twice)."""
+    q_all = np.concatenate([np.asarray(tr.q) for tr in tracked]) if tracked else q_first[None, :]
+    idx_all = np.concatenate([np.asarray(tr.index) for tr in tracked]) if tracked else np.zeros(1)
+    pe_all = np.concatenate([np.asarray(tr.pos_err) for tr in tracked]) if tracked else np.zeros(1)
+    re_all = np.concatenate([np.asarray(tr.rot_err) for tr in tracked]) if tracked else np.zeros(1)
+    held_all = (np.concatenate([np.asarray(tr.held, dtype=bool) for tr in tracked]) if tracked
+                else np.zeros(1, dtype=bool))
+    exact = np.abs(idx_all - np.round(idx_all)) < 1e-9
+    order = np.round(idx_all[exact]).astype(int)
+    _, first_occ = np.unique(order, return_index=True)
+    sel = np.flatnonzero(exact)[first_occ]
+    reached = np.array([backend.tcp_pose(q)[0] for q in q_all[sel]])
+    min_dist, min_pair = float("inf"), ""
+    for q in q_all[sel]:
+        dist, pair = backend.obstacle_distance(q)
+        if dist < min_dist:
+            min_dist, min_pair = dist, pair
+    violations: list[str] = []
+    if min_dist < 0.0:
+        violations.append(f"arm penetrates an obstacle ({min_pair}) by {-min_dist * 1e3:.1f} mm")
+    report = TrackingReport(
+        plan_index=idx_all[sel], target=plan.tcp[order[first_occ]], reached=reached,
+        position_error=pe_all[sel], orientation_error=re_all[sel],
+        tolerance_pos=config.tolerance_pos, tolerance_rot=config.tolerance_rot,
+        max_densified_position_error=float(np.max(pe_all)),
+        max_densified_orientation_error=float(np.max(re_all)),
+        min_obstacle_distance=min_dist, held_back=held_all[sel],
+        obstacle_tolerance_pos=config.obstacle_tolerance_pos, violations=tuple(violations),
+    )
+    return report
+
+
 def plan_to_joint_path(
     plan: CartesianPlan,
     config: IKConfig | None = None,
@@ -432,60 +494,15 @@ def plan_to_joint_path(
         if last > first:
             tracked.append(_track_segment(backend, plan, first, last, rotation, config, bounds))
 
-    # segments and actions
-    nan3 = np.full(3, np.nan)
-    move_target = np.vstack([np.repeat(nan3[None, :], move.shape[0] - 1, axis=0), plan.tcp[0]])
-    segments = [PathSegment(q=move, kind="move", tcp_target=move_target,
-                            plan_index=np.zeros(move.shape[0]))]
-    for tr in tracked:
-        segments.append(PathSegment(q=np.asarray(tr.q), kind="follow", tcp_target=np.asarray(tr.target),
-                                    plan_index=np.asarray(tr.index)))
-    first_event = events[0] if events and events[0].waypoint == 0 else None
-    if first_event is not None:
-        initial_action = first_event.action
-    else:
-        w0 = float(plan.gripper_width[0])
-        width = w0 if initially_closed else config.gripper.open_width
-        initial_action = _hand_action(initially_closed, w0, width, config.gripper)
-    actions = [initial_action] + [e.action for e in events if e.waypoint > 0]
-    if plan.num_steps == 0:
-        actions = []
-
-    # report per plan waypoint (each appears once as a target; cut waypoints twice)
-    q_all = np.concatenate([np.asarray(tr.q) for tr in tracked]) if tracked else q_first[None, :]
-    idx_all = np.concatenate([np.asarray(tr.index) for tr in tracked]) if tracked else np.zeros(1)
-    pe_all = np.concatenate([np.asarray(tr.pos_err) for tr in tracked]) if tracked else np.zeros(1)
-    re_all = np.concatenate([np.asarray(tr.rot_err) for tr in tracked]) if tracked else np.zeros(1)
-    held_all = (np.concatenate([np.asarray(tr.held, dtype=bool) for tr in tracked]) if tracked
-                else np.zeros(1, dtype=bool))
-    exact = np.abs(idx_all - np.round(idx_all)) < 1e-9
-    order = np.round(idx_all[exact]).astype(int)
-    _, first_occ = np.unique(order, return_index=True)
-    sel = np.flatnonzero(exact)[first_occ]
-    reached = np.array([backend.tcp_pose(q)[0] for q in q_all[sel]])
-    min_dist, min_pair = float("inf"), ""
-    for q in q_all[sel]:
-        dist, pair = backend.obstacle_distance(q)
-        if dist < min_dist:
-            min_dist, min_pair = dist, pair
-    violations: list[str] = []
-    if min_dist < 0.0:
-        violations.append(f"arm penetrates an obstacle ({min_pair}) by {-min_dist * 1e3:.1f} mm")
-    report = TrackingReport(
-        plan_index=idx_all[sel], target=plan.tcp[order[first_occ]], reached=reached,
-        position_error=pe_all[sel], orientation_error=re_all[sel],
-        tolerance_pos=config.tolerance_pos, tolerance_rot=config.tolerance_rot,
-        max_densified_position_error=float(np.max(pe_all)),
-        max_densified_orientation_error=float(np.max(re_all)),
-        min_obstacle_distance=min_dist, held_back=held_all[sel],
-        obstacle_tolerance_pos=config.obstacle_tolerance_pos, violations=tuple(violations),
-    )
-    held_sel = held_all[sel]
+    segments = _path_segments(plan, move, tracked)
+    actions = _gripper_actions(plan, config, initially_closed, events)
+    report = _tracking_report(plan, config, backend, q_first, tracked)
+    held_sel = report.held_back
     if np.any(held_sel):
         logger.info("the obstacle constraint held the TCP back at %d waypoint(s), by at most %.1f mm",
                     int(np.sum(held_sel)), 1e3 * float(np.max(report.position_error[held_sel])))
     if not report.passed:
-        raise TrackingError("the joint path does not follow the plan: " + "; ".join(violations),
+        raise TrackingError("the joint path does not follow the plan: " + "; ".join(report.violations),
                             report=report)
     metadata: dict[str, Any] = {
         "plan_sha256": plan.sha256(),
