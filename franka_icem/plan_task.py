@@ -80,9 +80,10 @@ class TaskDefaults:
 
 TASK_DEFAULTS: dict[str, TaskDefaults] = {
     "reach": TaskDefaults("icem", "dense", None, PlannerConfig(horizon=15)),
-    "push": TaskDefaults("icem", "flat", None, PlannerConfig()),
-    # slide is chaotic: a 1 mm shift of the puck moves where it stops by 2-62 mm, so its plans
-    # are ranked over 4 start states (robust planning), not on the twin's state alone
+    # push and slide succeed or fail on where one contact sends the object: their plans are ranked
+    # over 4 scenario worlds (robust planning; docs/planners.md)
+    "push": TaskDefaults("icem", "flat", None, PlannerConfig(robust_trials=4)),
+    # slide is chaotic: a 1 mm shift of the puck moves where it stops by 2-62 mm
     "slide": TaskDefaults("icem-tl", "dense", "push", PlannerConfig(elites=10, robust_trials=4)),
     "pick_and_place": TaskDefaults("icem", "careful", None, PlannerConfig()),
     "stack": TaskDefaults("icem-tl", "staged", "pick_and_place", PlannerConfig(elites=20), 250),

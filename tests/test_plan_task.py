@@ -185,11 +185,12 @@ def test_pick_and_place_pipeline_succeeds_on_the_fr3_replay(tmp_path: Path) -> N
 
 
 @pytest.mark.slow
-@pytest.mark.parametrize(("task", "seed"), [("push", 3), ("slide", 2)])
+@pytest.mark.parametrize(("task", "seed"), [("push", 0), ("slide", 0)])
 def test_dynamic_task_succeeds_on_the_fr3_replay(task: str, seed: int, tmp_path: Path) -> None:
     """A push and a slide that succeed in the twin succeed on the FR3 replay: the twin moves only
-    as the FR3 can, and the export keeps the plan's timing (measured in the 10-seed sweep: push
-    seed 3 ends 1.4 mm from its goal, slide seed 2 18 mm, arm motion 1.03 and 1.06 x the twin's)."""
+    as the FR3 can, the export keeps the plan's timing, and both plan robustly over 4 scenario
+    worlds. Seed 0 of each failed on the FR3 before robust planning (push: 184 mm from the goal,
+    slide: 50.3 mm); with it: 11.3 and 39.3 mm."""
     from franka_icem.pipeline import PipelineConfig, run_pipeline
 
     result = run_pipeline(TaskPlanConfig(task=task, seed=seed),
