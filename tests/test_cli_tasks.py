@@ -24,6 +24,9 @@ def test_tasks_lists_every_task() -> None:
     assert [r["name"] for r in rows] == list(TASK_NAMES)
     stack = rows[TASK_NAMES.index("stack")]
     assert stack["objects"] == 2 and stack["episode_length"] == 1000 and stack["requires_rest"]
+    assert stack["defaults"]["planner"] == "icem-tl" and stack["defaults"]["max_steps"] == 250
+    push = rows[TASK_NAMES.index("push")]
+    assert push["defaults"]["robust_trials"] == 4 and push["physics"] == {"timestep": 0.001, "substeps": 40}
     table = CliRunner().invoke(app, ["tasks"])
     assert table.exit_code == 0 and "shelf2" in table.output
 
