@@ -4,7 +4,7 @@ results file, and aggregate a results file into tables and figures."""
 from __future__ import annotations
 
 from pathlib import Path
-from typing import Annotated, Any
+from typing import TYPE_CHECKING, Annotated, Any
 
 import typer
 from rich.markup import escape
@@ -12,10 +12,11 @@ from rich.progress import BarColumn, Progress, TextColumn, TimeElapsedColumn, Ti
 from rich.table import Table
 
 from franka_icem.cli._app import app, console, err_console, handle_errors
-from franka_icem.errors import ConfigError
-from franka_icem.io_utils import check_output_file
 from franka_icem.planners import PLANNER_NAMES
-from franka_icem.tasks import TASK_NAMES, check_task_name
+from franka_icem.tasks import TASK_NAMES
+
+if TYPE_CHECKING:
+    from franka_icem.experiments.options import PreparedExperiment
 
 
 def _split_str(values: list[str] | None) -> list[str] | None:
@@ -24,12 +25,6 @@ def _split_str(values: list[str] | None) -> list[str] | None:
         return None
     out = [v.strip() for item in values for v in item.split(",") if v.strip()]
     return out or None
-
-
-def _axis(values: list[Any] | None) -> Any:
-    if not values:
-        return None
-    return values[0] if len(values) == 1 else list(values)
 
 
 @app.command()
@@ -104,60 +99,45 @@ def experiment(
     running the same command again resumes (episodes are identified by a hash of their full
     configuration). Options given here replace the same key everywhere in the experiment file.
     """
-    from franka_icem.experiments.grid import experiment_from_dict, load_experiment, parse_seeds
-    from franka_icem.experiments.runner import RunnerConfig, plan_run, run_experiment
-    from franka_icem.planners.config_file import planner_config_from_dict, planner_settings_table
+    from franka_icem.experiments.options import ExperimentOptions, prepare_experiment
 
-    check_output_file(output, "results file")
-    tasks = _split_str(task)
-    if spec is None and not tasks:
-        raise ConfigError("give an experiment file or at least --task (valid tasks: "
-                          f"{', '.join(TASK_NAMES)})")
-    for t in tasks or []:
-        check_task_name(t)
-    planners = _split_str(planner)
-    for p in planners or []:
-        if p not in PLANNER_NAMES:
-            raise ConfigError(f"unknown planner {p!r}; valid: {', '.join(PLANNER_NAMES)}")
-    if seeds is not None:
-        parse_seeds(seeds)
-    table = planner_settings_table(list(settings or []))
-    planner_config_from_dict(table)  # unknown keys and bad values fail here, naming the key
-    if ray_address is not None and ray:
-        raise ConfigError("give --ray (a local instance) or --ray-address ADDR, not both")
+    options = ExperimentOptions(
+        tasks=_split_str(task), planners=_split_str(planner), rewards=_split_str(reward),
+        transfer_from=_split_str(transfer_from), samples=samples, elites=elites, horizon=horizon,
+        iterations=iterations, max_steps=max_steps, seeds=seeds, settings=tuple(settings or ()),
+        label=label, mode=mode, name=name, workers=workers, threads=threads,
+        start_method=start_method, artifacts_dir=artifacts_dir, retry_errors=retry_errors, ray=ray,
+        ray_address=ray_address)
+    prepared = prepare_experiment(output, spec, options)
+    _print_plan(prepared, output)
+    if dry_run:
+        _print_episodes(prepared.episodes, {e.episode_id for e in prepared.plan.pending})
+        return
+    if not prepared.plan.pending:
+        console.print("[green]nothing to do[/]: every episode has a row")
+        return
+    _run_with_progress(prepared, output, quiet)
 
-    exp = load_experiment(spec) if spec is not None else experiment_from_dict(
-        {"name": name or output.stem, "task": tasks})
-    exp = exp.with_overrides(
-        mode=mode, task=_axis(tasks), planner=_axis(planners), reward=_axis(_split_str(reward)),
-        transfer_from=_axis(_split_str(transfer_from)), samples=_axis(samples), elites=_axis(elites),
-        horizon=_axis(horizon), iterations=_axis(iterations), max_steps=_axis(max_steps), seeds=seeds,
-        label=label, settings=table or None)
-    if name is not None:
-        import dataclasses
 
-        exp = dataclasses.replace(exp, name=name)
-    episodes = exp.episodes()
-    config = RunnerConfig(workers=workers, threads=threads, start_method=start_method,
-                          artifacts_dir=artifacts_dir, retry_errors=retry_errors, ray=ray,
-                          ray_address=ray_address)
-    plan = plan_run(episodes, output, config)
-    backend = (f"Ray cluster {ray_address}" if ray_address else "local Ray instance" if ray
-               else f"{plan.workers} local worker(s)")
+def _print_plan(prepared: PreparedExperiment, output: Path) -> None:
+    """The experiment's size, what the results file already holds and where the rest runs."""
+    exp, plan, config = prepared.spec, prepared.plan, prepared.config
+    backend = (f"Ray cluster {config.ray_address}" if config.ray_address
+               else "local Ray instance" if config.ray else f"{plan.workers} local worker(s)")
     console.print(
-        f"[bold]experiment[/] {escape(exp.name)} ({exp.mode} mode): {len(episodes)} episodes, "
+        f"[bold]experiment[/] {escape(exp.name)} ({exp.mode} mode): {len(prepared.episodes)} episodes, "
         f"{plan.done} already in {escape(str(output))}"
         + (f" ({plan.done_with_errors} of them errors)" if plan.done_with_errors else "")
         + f", {len(plan.pending)} to run on {backend} x {plan.threads} physics thread(s)")
     if plan.other_rows:
         console.print(f"{plan.other_rows} row(s) in the file belong to episodes outside this grid (kept)")
-    if dry_run:
-        _print_episodes(episodes, {e.episode_id for e in plan.pending})
-        return
-    if not plan.pending:
-        console.print("[green]nothing to do[/]: every episode has a row")
-        return
 
+
+def _run_with_progress(prepared: PreparedExperiment, output: Path, quiet: bool) -> None:
+    """Runs the pending episodes under a progress bar; exit code 130 on Ctrl-C."""
+    from franka_icem.experiments.runner import run_experiment
+
+    plan, episodes = prepared.plan, prepared.episodes
     columns = (TextColumn("{task.description}"), BarColumn(),
                TextColumn("{task.completed:.0f}/{task.total:.0f}"),
                TextColumn("grid {task.fields[grid]}"),
@@ -176,7 +156,7 @@ def experiment(
                     err_console.print(f"[yellow]episode {row['episode_id']} ({row['task']} seed "
                                       f"{row['seed']}) raised:[/] {escape(str(row.get('error')))}")
 
-            summary = run_experiment(episodes, output, config, on_row=on_row)
+            summary = run_experiment(episodes, output, prepared.config, on_row=on_row)
     except KeyboardInterrupt:
         err_console.print(f"[yellow]interrupted[/]: the rows written so far are in {escape(str(output))}; "
                           "run the same command again to resume")
