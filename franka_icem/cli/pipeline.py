@@ -3,6 +3,7 @@
 from __future__ import annotations
 
 from pathlib import Path
+from typing import TYPE_CHECKING
 
 import typer
 from rich.markup import escape
@@ -31,6 +32,9 @@ from franka_icem.cli._planner_options import (
 from franka_icem.errors import ConfigError
 from franka_icem.paths import trajectories_dir
 from franka_icem.planners import MPCProgress
+
+if TYPE_CHECKING:
+    from franka_icem.pipeline import PipelineResult
 
 FORMATS = ("csv", "libfranka", "ros2", "json")
 
@@ -107,6 +111,19 @@ def pipeline(
         config = PipelineConfig(out_dir=out, fmt=fmt, video=video, plots=plots, attempts=attempts)
         result = run_pipeline(request, config, progress=on_progress, stage=on_stage)
 
+    _print_summary(result, task, seed, attempts)
+    if result.passed:
+        which = f" (attempt {result.attempt} of {attempts})" if attempts > 1 else ""
+        console.print(f"[bold green]{task} succeeded on the FR3 replay{which}[/]")
+        return
+    tried = f" (all {attempts} attempts)" if attempts > 1 else ""
+    console.print(f"[bold red]{task} failed at {result.failed_stage}{tried}[/]")
+    raise typer.Exit(code=1)
+
+
+def _print_summary(result: PipelineResult, task: str, seed: int, attempts: int) -> None:
+    """One table row per stage: the twin, validation, the FR3 replay (with its reasons) and the
+    files written."""
     plan = result.plan.plan
     title = f"{task}, seed {seed}" + (f", attempt {result.attempt} of {attempts}" if attempts > 1 else "")
     table = Table(title=title, show_header=False)
@@ -134,10 +151,3 @@ def pipeline(
             table.add_row("", f"[red]-[/] {escape(reason)}")
     table.add_row("files", "\n".join(escape(str(p)) for p in result.files))
     console.print(table)
-    if result.passed:
-        which = f" (attempt {result.attempt} of {attempts})" if attempts > 1 else ""
-        console.print(f"[bold green]{task} succeeded on the FR3 replay{which}[/]")
-        return
-    tried = f" (all {attempts} attempts)" if attempts > 1 else ""
-    console.print(f"[bold red]{task} failed at {result.failed_stage}{tried}[/]")
-    raise typer.Exit(code=1)
