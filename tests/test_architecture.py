@@ -25,11 +25,6 @@ LONG_FUNCTIONS: dict[str, str] = {
     "franka_icem/validation/validator.py:validate_timeline":
         "runs the validator's checks with their timing and skip rules; not yet a check list "
         "like the replay's (issue 15, open)",
-    "franka_icem/cli/experiment.py:experiment":
-        "typer command with 25 options (most of the length is their declarations); not yet thin "
-        "(issue 15 item 5, open)",
-    "franka_icem/cli/pipeline.py:pipeline":
-        "typer command: most of the length is its option declarations",
 }
 """``path:function`` -> why it is longer than :data:`MAX_FUNCTION_LINES` lines."""
 
