@@ -387,30 +387,11 @@ class ExperimentSpec:
         return episodes
 
     def _resolve(self, values: dict[str, Any], merged: dict[str, Any], seed: int, where: str) -> EpisodeSpec:
+        """One episode: the planning request of ``values`` (one value per axis) on top of the
+        cell's ``merged`` keys, the hashes of its input files, and its label."""
         task = values["task"]
-        check_task_name(task, f"{where}: ")
-        planner = values.get("planner")
-        if planner is not None and planner not in PLANNER_NAMES:
-            raise ConfigError(f"{where}: unknown planner {planner!r}; valid: {', '.join(PLANNER_NAMES)}")
-        try:
-            config = planner_config_from_dict(merged.get("settings", {}), TASK_DEFAULTS[task].config)
-            given = {k: values[k] for k in _PLANNER_AXES if k in values}
-            if given:
-                config = config.replace(**given)
-            req = TaskPlanConfig(
-                task=task, planner=planner, reward=values.get("reward"),
-                transfer_from=values.get("transfer_from"), config=config, seed=seed,
-                max_steps=values.get("max_steps"),
-                settle_steps=values.get("settle_steps", TaskPlanConfig.settle_steps),
-                rest_time=float(values.get("rest_time", TaskPlanConfig.rest_time)),
-            ).resolved()
-        except ConfigError as exc:
-            raise ConfigError(f"{where}: {exc}") from exc
+        req = _episode_request(values, merged, seed, where)
         assert req.planner is not None and req.reward is not None and req.config is not None
-        kinds = TASKS[task].reward_kinds
-        if req.reward not in kinds:
-            raise ConfigError(f"{where}: task {task!r} has no reward kind {req.reward!r}; valid kinds: "
-                              f"{', '.join(kinds)}")
         inputs: dict[str, str] = {}
         if req.transfer_from is not None:
             try:
@@ -418,12 +399,7 @@ class ExperimentSpec:
             except ConfigError as exc:
                 raise ConfigError(f"{where}: {exc}") from exc
         steps = req.max_steps if req.max_steps is not None else TASKS[task].default_episode_length
-        twin = merged.get("twin")
-        if twin is not None and self.source is not None and not Path(twin).is_absolute():
-            twin = str((self.source.parent / twin).resolve())
-        twin_file = Path(twin) if twin is not None else scenes_dir() / f"{task}.toml"
-        if not twin_file.is_file():
-            raise ConfigError(f"{where}: twin file {str(twin_file)!r} does not exist")
+        twin, twin_file = self._twin_file(merged.get("twin"), task, where)
         inputs["twin"] = _sha256(twin_file)
         fields = {
             "task": task, "planner": req.planner, "reward": req.reward,
@@ -432,21 +408,65 @@ class ExperimentSpec:
             "horizon": req.config.horizon, "max_steps": steps, "settle_steps": req.settle_steps,
             "planner_name": planner_display_name(req.planner),
         }
-        label = merged.get("label")
-        if label is None:
-            label = _default_label(fields)
-        else:
-            try:
-                label = label.format(**fields)
-            except (KeyError, IndexError, ValueError) as exc:
-                raise ConfigError(f"{where}: label {label!r} uses an unknown placeholder ({exc}); valid: "
-                                  + ", ".join("{" + k + "}" for k in fields)) from None
         return EpisodeSpec(
-            experiment=self.name, label=label, mode=self.mode, task=task, planner=req.planner,
+            experiment=self.name, label=_episode_label(merged.get("label"), fields, where),
+            mode=self.mode, task=task, planner=req.planner,
             reward=req.reward, transfer_from=req.transfer_from, seed=seed, max_steps=steps,
             settle_steps=req.settle_steps, twin=twin, config=req.config.replace(threads=0),
             rest_time=req.rest_time, inputs_sha256=inputs,
         )
+
+    def _twin_file(self, twin: str | None, task: str, where: str) -> tuple[str | None, Path]:
+        """(the twin as recorded: None or a path, relative ones resolved against the experiment
+        file's directory; the twin file that will be read, which must exist)."""
+        if twin is not None and self.source is not None and not Path(twin).is_absolute():
+            twin = str((self.source.parent / twin).resolve())
+        twin_file = Path(twin) if twin is not None else scenes_dir() / f"{task}.toml"
+        if not twin_file.is_file():
+            raise ConfigError(f"{where}: twin file {str(twin_file)!r} does not exist")
+        return twin, twin_file
+
+
+def _episode_request(values: Mapping[str, Any], merged: Mapping[str, Any], seed: int,
+                     where: str) -> TaskPlanConfig:
+    """The resolved planning request of one episode (task, planner and reward checked; the
+    settings on top of the task's planner defaults, then the planner axes)."""
+    task = values["task"]
+    check_task_name(task, f"{where}: ")
+    planner = values.get("planner")
+    if planner is not None and planner not in PLANNER_NAMES:
+        raise ConfigError(f"{where}: unknown planner {planner!r}; valid: {', '.join(PLANNER_NAMES)}")
+    try:
+        config = planner_config_from_dict(merged.get("settings", {}), TASK_DEFAULTS[task].config)
+        given = {k: values[k] for k in _PLANNER_AXES if k in values}
+        if given:
+            config = config.replace(**given)
+        req = TaskPlanConfig(
+            task=task, planner=planner, reward=values.get("reward"),
+            transfer_from=values.get("transfer_from"), config=config, seed=seed,
+            max_steps=values.get("max_steps"),
+            settle_steps=values.get("settle_steps", TaskPlanConfig.settle_steps),
+            rest_time=float(values.get("rest_time", TaskPlanConfig.rest_time)),
+        ).resolved()
+    except ConfigError as exc:
+        raise ConfigError(f"{where}: {exc}") from exc
+    assert req.planner is not None and req.reward is not None and req.config is not None
+    kinds = TASKS[task].reward_kinds
+    if req.reward not in kinds:
+        raise ConfigError(f"{where}: task {task!r} has no reward kind {req.reward!r}; valid kinds: "
+                          f"{', '.join(kinds)}")
+    return req
+
+
+def _episode_label(label: str | None, fields: Mapping[str, Any], where: str) -> str:
+    """The cell's label template filled with the episode's ``fields`` (None: the default label)."""
+    if label is None:
+        return _default_label(fields)
+    try:
+        return label.format(**fields)
+    except (KeyError, IndexError, ValueError) as exc:
+        raise ConfigError(f"{where}: label {label!r} uses an unknown placeholder ({exc}); valid: "
+                          + ", ".join("{" + k + "}" for k in fields)) from None
 
 
 @functools.lru_cache(maxsize=64)
