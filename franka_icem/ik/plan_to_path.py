@@ -37,7 +37,7 @@ from numpy.typing import NDArray
 from franka_icem.cartesian_plan import CartesianPlan
 from franka_icem.errors import ConfigError, IKError
 from franka_icem.gripper import HAND_MAX_WIDTH, GripperAction
-from franka_icem.ik.base import IKBackend, TrackingError, TrackingReport, orientation_error
+from franka_icem.ik.base import IKBackend, IKStep, TrackingError, TrackingReport, orientation_error
 from franka_icem.ik.config import HandActionConfig, IKConfig
 from franka_icem.ik.obstacles import BoxObstacle, default_obstacles
 from franka_icem.joint_path import JointPath, PathSegment
@@ -228,12 +228,25 @@ class _Tracked:
     rot_err: list[float]
     held: list[bool]
 
+    def append(self, step: IKStep, target: Array, index: float, held: bool) -> None:
+        """One tracked target: its solution, the target, its plan index and its errors."""
+        self.q.append(step.q)
+        self.target.append(target)
+        self.index.append(index)
+        self.pos_err.append(step.position_error)
+        self.rot_err.append(step.orientation_error)
+        self.held.append(held)
+
 
 def _track_segment(
     backend: IKBackend, plan: CartesianPlan, first: int, last: int, rotation: Array,
     config: IKConfig, bounds: tuple[Array, Array],
 ) -> _Tracked:
-    """Track plan waypoints ``first..last`` (the backend stands at waypoint ``first``)."""
+    """Track plan waypoints ``first..last`` (the backend stands at waypoint ``first``).
+
+    Each plan segment is densified into targets ``config.densify_step`` apart; a target whose
+    solution jumps too far from the previous one gets a target halfway inserted before it
+    (down to ``config.min_densify_step``)."""
     tcp = plan.tcp
     lo, hi = bounds
     q_prev = backend.q
@@ -252,58 +265,80 @@ def _track_segment(
             idx = pending[0]
             p = a + (b - a) * (idx - i)
             wp, where = _where(idx)
-            try:
-                step = backend.solve(p, rotation)
-            except IKError as exc:
-                raise TrackingError(f"{where}: target {np.round(p, 4).tolist()} m: {exc}",
-                                    waypoint=wp) from exc
-            held = False
-            if (step.position_error > config.tolerance_pos
-                    and step.position_error <= config.obstacle_tolerance_pos
-                    and step.orientation_error <= config.tolerance_rot
-                    and _held_back(backend, step.q, config)):
-                held = True  # clearance wins over tracking; reported per waypoint
-            elif step.position_error > config.tolerance_pos or step.orientation_error > config.tolerance_rot:
-                raise TrackingError(
-                    f"{where}: target {np.round(p, 4).tolist()} m missed by "
-                    f"{step.position_error * 1e3:.2f} mm and "
-                    f"{np.rad2deg(step.orientation_error):.2f} deg after {step.iterations} "
-                    f"iterations (tolerance {config.tolerance_pos * 1e3:g} mm, "
-                    f"{config.tolerance_rot_deg:g} deg){_near_limits(step.q, lo, hi)}"
-                    f"{_near_obstacle(backend, step.q, config)}",
-                    waypoint=wp,
-                )
-            jump = np.abs(step.q - q_prev)
-            mid_pos, _ = backend.tcp_pose(0.5 * (step.q + q_prev))
-            mid_err = float(np.linalg.norm(mid_pos - 0.5 * (step.position + pos_prev)))
-            too_far = float(np.max(jump)) > config.max_joint_step or mid_err > config.interpolation_tolerance
+            step, held = _solve_target(backend, p, rotation, config, bounds, wp, where)
+            jump, mid_err, too_far = _joint_step(backend, step, q_prev, pos_prev, config)
             if too_far and np.linalg.norm(p - p_prev) > 2 * config.min_densify_step:
                 backend.reset(q_prev)
                 pending.appendleft(0.5 * (idx + idx_prev))
                 continue
             if too_far:
-                j = int(np.argmax(jump))
-                raise TrackingError(
-                    f"{where}: target {np.round(p, 4).tolist()} m needs a joint step of "
-                    f"{jump[j]:.3f} rad in {ARM_JOINT_NAMES[j]} (max_joint_step "
-                    f"{config.max_joint_step} rad; the joint-space midpoint misses the TCP path by "
-                    f"{mid_err * 1e3:.2f} mm, max {config.interpolation_tolerance * 1e3:g} mm) even "
-                    f"with targets {config.min_densify_step * 1e3:.2f} mm apart: the arm passes a "
-                    "singular configuration or flips its wrist",
-                    waypoint=wp,
-                )
+                raise _step_too_far(p, jump, mid_err, config, wp, where)
             violation = _limit_violation(step.q, lo, hi)
             if violation is not None:
                 raise TrackingError(f"{where}: {violation}", waypoint=wp)
-            out.q.append(step.q)
-            out.target.append(p)
-            out.index.append(idx)
-            out.pos_err.append(step.position_error)
-            out.rot_err.append(step.orientation_error)
-            out.held.append(held)
+            out.append(step, p, idx, held)
             q_prev, p_prev, pos_prev, idx_prev = step.q, p, step.position, idx
             pending.popleft()
     return out
+
+
+def _solve_target(
+    backend: IKBackend, p: Array, rotation: Array, config: IKConfig, bounds: tuple[Array, Array],
+    wp: int, where: str,
+) -> tuple[IKStep, bool]:
+    """(the IK step to target ``p``, whether the obstacle constraint held it back within
+    ``config.obstacle_tolerance_pos``); a miss beyond the tolerances is a :class:`TrackingError`."""
+    lo, hi = bounds
+    try:
+        step = backend.solve(p, rotation)
+    except IKError as exc:
+        raise TrackingError(f"{where}: target {np.round(p, 4).tolist()} m: {exc}",
+                            waypoint=wp) from exc
+    held = False
+    if (step.position_error > config.tolerance_pos
+            and step.position_error <= config.obstacle_tolerance_pos
+            and step.orientation_error <= config.tolerance_rot
+            and _held_back(backend, step.q, config)):
+        held = True  # clearance wins over tracking; reported per waypoint
+    elif step.position_error > config.tolerance_pos or step.orientation_error > config.tolerance_rot:
+        raise TrackingError(
+            f"{where}: target {np.round(p, 4).tolist()} m missed by "
+            f"{step.position_error * 1e3:.2f} mm and "
+            f"{np.rad2deg(step.orientation_error):.2f} deg after {step.iterations} "
+            f"iterations (tolerance {config.tolerance_pos * 1e3:g} mm, "
+            f"{config.tolerance_rot_deg:g} deg){_near_limits(step.q, lo, hi)}"
+            f"{_near_obstacle(backend, step.q, config)}",
+            waypoint=wp,
+        )
+    return step, held
+
+
+def _joint_step(
+    backend: IKBackend, step: IKStep, q_prev: Array, pos_prev: Array, config: IKConfig,
+) -> tuple[Array, float, bool]:
+    """(the joint jump from ``q_prev``, how far the joint-space midpoint's TCP misses the
+    straight TCP path [m], whether the jump is too far: over ``max_joint_step`` or
+    ``interpolation_tolerance``)."""
+    jump = np.abs(step.q - q_prev)
+    mid_pos, _ = backend.tcp_pose(0.5 * (step.q + q_prev))
+    mid_err = float(np.linalg.norm(mid_pos - 0.5 * (step.position + pos_prev)))
+    too_far = float(np.max(jump)) > config.max_joint_step or mid_err > config.interpolation_tolerance
+    return jump, mid_err, too_far
+
+
+def _step_too_far(p: Array, jump: Array, mid_err: float, config: IKConfig, wp: int,
+                  where: str) -> TrackingError:
+    """The error for a joint step that stays too far even with the densest targets."""
+    j = int(np.argmax(jump))
+    return TrackingError(
+        f"{where}: target {np.round(p, 4).tolist()} m needs a joint step of "
+        f"{jump[j]:.3f} rad in {ARM_JOINT_NAMES[j]} (max_joint_step "
+        f"{config.max_joint_step} rad; the joint-space midpoint misses the TCP path by "
+        f"{mid_err * 1e3:.2f} mm, max {config.interpolation_tolerance * 1e3:g} mm) even "
+        f"with targets {config.min_densify_step * 1e3:.2f} mm apart: the arm passes a "
+        "singular configuration or flips its wrist",
+        waypoint=wp,
+    )
 
 
 def _reach_first_pose(backend: IKBackend, target: Array, rotation: Array, config: IKConfig) -> Array:
