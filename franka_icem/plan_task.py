@@ -35,6 +35,7 @@ from franka_icem.planners import (
     run_mpc,
 )
 from franka_icem.planners.config import MAX_EPISODE_STEPS
+from franka_icem.planners.mpc import MPCResult
 from franka_icem.planners.transfer import workspace_hash
 from franka_icem.tasks import Episode, Task, check_task_name, get_task
 from franka_icem.tasks.sampling import check_seed
@@ -379,18 +380,7 @@ def plan_task(
     max_steps = req.max_steps or task.default_episode_length
     workspace = twin_workspace(cfg)
 
-    library: TransferLibrary | None = None
-    library_path: Path | None = None
-    if req.planner == "icem-tl":
-        assert req.transfer_from is not None
-        library_path = resolve_transfer_library(req.transfer_from)
-        library = load_transfer_library(library_path)
-        if library.workspace_id != workspace_hash(workspace):
-            raise ConfigError(
-                f"transfer library {str(library_path)!r} was recorded in another workspace "
-                f"({library.workspace}) than this twin ({workspace}); rebuild it for this twin"
-            )
-
+    library, library_path = _transfer_library(req, workspace)
     planner = make_planner(
         req.planner, problem, req.config,
         seed=req.seed if req.planner_seed is None else req.planner_seed,
@@ -403,14 +393,7 @@ def plan_task(
     result = run_mpc(system, planner, max_steps, progress=progress, recorder=recorder,
                      settle_steps=req.settle_steps, hold_while_settling=(3,))
     wall = time.perf_counter() - t0
-    # the FR3 stops after the trajectory and is judged 0.5 s later: the twin does the same
-    # hold the hand as the twin last applied it (a requested open that the blocking hand or the
-    # grasp rule kept from the fingers must not open them now)
-    if env.gripper_blocking or env.gripper_closed:
-        last_gripper = system.applied[-1] if system.applied else env.gripper_command
-    else:
-        last_gripper = float(result.actions[-1, 3]) if result.steps else 1.0
-    tail = system.come_to_rest(last_gripper, req.rest_time) if req.rest_time > 0.0 else np.zeros((0, 4))
+    tail = _come_to_rest(env, system, result, req.rest_time)
     actions = np.concatenate([result.actions, tail])
     task_success = system.is_success() if req.rest_time > 0.0 else result.success
     # the shared rules (franka_icem.contact_rules): a plan whose hand housing came within the
@@ -422,38 +405,10 @@ def plan_task(
     if task_success and not contacts.passed:
         log.info("task solved, but %s: no twin success", contacts.describe())
 
-    final = env.state()
-    if episode.n_objects:
-        final_errors = np.linalg.norm(final.objects_pos - episode.goals, axis=-1)
-    else:
-        final_errors = np.linalg.norm(final.tcp - episode.goals, axis=-1)
-    twin_file = req.twin
-    metadata: dict[str, Any] = {
-        "seed": req.seed,
-        "planner_seed": req.seed if req.planner_seed is None else req.planner_seed,
-        "planner": req.planner,
-        "planner_config": req.config.to_dict(),
-        "reward": req.reward,
-        "transfer_from": str(library_path) if library_path else None,
-        "twin_file": str(twin_file) if twin_file else f"scenes/{req.task}.toml (default)",
-        "twin_sha256": _file_hash(twin_file),
-        "twin": _jsonable(asdict(cfg)),
-        "workspace": workspace,
-        "episode": episode.to_dict(),
-        "steps": result.steps,
-        "rest_steps": int(tail.shape[0]),
-        "success_before_rest": result.success,
-        "task_success": task_success,
-        "contact_rules": contacts.to_dict(),
-        "robust": robust,
-        "final_object_error": final_errors.tolist(),
-        "max_steps": max_steps,
-        "wall_time_s": wall,
-        "planning_time_s": result.planning_time,
-        "physics_steps": result.physics_steps,
-        "rollouts": result.rollouts,
-        "software": software_versions(),
-    }
+    metadata = _plan_metadata(
+        req, cfg, workspace, episode, result, library_path=library_path, tail=tail,
+        task_success=task_success, contacts=contacts, robust=robust,
+        final_errors=_final_errors(env, episode), max_steps=max_steps, wall=wall)
     plan = CartesianPlan(
         tcp=np.asarray(system.tcp),
         # with the blocking hand, the command the twin applied (a command issued while the hand
@@ -481,3 +436,83 @@ def plan_task(
         library=lib,
         physics_steps_per_s=result.physics_steps / max(result.planning_time, 1e-9),
     )
+
+
+def _transfer_library(
+    req: TaskPlanConfig, workspace: dict[str, Any],
+) -> tuple[TransferLibrary | None, Path | None]:
+    """(the transfer library icem-tl starts from, its file); (None, None) for other planners.
+
+    Raises:
+        ConfigError: for a library recorded in another workspace than this twin's.
+    """
+    library: TransferLibrary | None = None
+    library_path: Path | None = None
+    if req.planner == "icem-tl":
+        assert req.transfer_from is not None
+        library_path = resolve_transfer_library(req.transfer_from)
+        library = load_transfer_library(library_path)
+        if library.workspace_id != workspace_hash(workspace):
+            raise ConfigError(
+                f"transfer library {str(library_path)!r} was recorded in another workspace "
+                f"({library.workspace}) than this twin ({workspace}); rebuild it for this twin"
+            )
+    return library, library_path
+
+
+def _come_to_rest(env: TwinEnv, system: TwinRun, result: MPCResult, rest_time: float) -> Array:
+    """The actions of the rest after the episode (none for ``rest_time`` 0)."""
+    # the FR3 stops after the trajectory and is judged 0.5 s later: the twin does the same
+    # hold the hand as the twin last applied it (a requested open that the blocking hand or the
+    # grasp rule kept from the fingers must not open them now)
+    if env.gripper_blocking or env.gripper_closed:
+        last_gripper = system.applied[-1] if system.applied else env.gripper_command
+    else:
+        last_gripper = float(result.actions[-1, 3]) if result.steps else 1.0
+    return system.come_to_rest(last_gripper, rest_time) if rest_time > 0.0 else np.zeros((0, 4))
+
+
+def _final_errors(env: TwinEnv, episode: Episode) -> Array:
+    """[m] distance of each object (of the TCP, without objects) from its goal, now."""
+    final = env.state()
+    if episode.n_objects:
+        return np.linalg.norm(final.objects_pos - episode.goals, axis=-1)
+    return np.linalg.norm(final.tcp - episode.goals, axis=-1)
+
+
+def _plan_metadata(
+    req: TaskPlanConfig, cfg: TwinConfig, workspace: dict[str, Any], episode: Episode,
+    result: MPCResult, *, library_path: Path | None, tail: Array, task_success: bool,
+    contacts: ContactRecord, robust: dict[str, Any] | None, final_errors: Array, max_steps: int,
+    wall: float,
+) -> dict[str, Any]:
+    """The plan's metadata: the request, the twin, the episode, the outcome and its cost."""
+    assert req.config is not None
+    twin_file = req.twin
+    metadata: dict[str, Any] = {
+        "seed": req.seed,
+        "planner_seed": req.seed if req.planner_seed is None else req.planner_seed,
+        "planner": req.planner,
+        "planner_config": req.config.to_dict(),
+        "reward": req.reward,
+        "transfer_from": str(library_path) if library_path else None,
+        "twin_file": str(twin_file) if twin_file else f"scenes/{req.task}.toml (default)",
+        "twin_sha256": _file_hash(twin_file),
+        "twin": _jsonable(asdict(cfg)),
+        "workspace": workspace,
+        "episode": episode.to_dict(),
+        "steps": result.steps,
+        "rest_steps": int(tail.shape[0]),
+        "success_before_rest": result.success,
+        "task_success": task_success,
+        "contact_rules": contacts.to_dict(),
+        "robust": robust,
+        "final_object_error": final_errors.tolist(),
+        "max_steps": max_steps,
+        "wall_time_s": wall,
+        "planning_time_s": result.planning_time,
+        "physics_steps": result.physics_steps,
+        "rollouts": result.rollouts,
+        "software": software_versions(),
+    }
+    return metadata
