@@ -11,9 +11,11 @@ from __future__ import annotations
 import logging
 import time
 from collections.abc import Callable, Sequence
+from dataclasses import dataclass, field
 from pathlib import Path
 
 import numpy as np
+from numpy.typing import NDArray
 
 from franka_icem.cartesian_plan import CartesianPlan
 from franka_icem.errors import FrankaIcemError
@@ -81,37 +83,12 @@ def validate_timeline(
     """Validate rows as a file holds them (see :func:`validate_trajectory`)."""
     cfg = config or ValidationConfig()
     boxes = tuple(default_scene_boxes() if obstacles is None else obstacles)
-    errors: list[Violation] = []
-    warnings: list[Violation] = []
-    checks: list[CheckResult] = []
     times = tl.nominal_time()
+    runner = _CheckRunner(cfg, times)
 
     for text in tl.notes:
-        warnings.append(Violation(kind="reader_note", joint=None, time=float(times[0]), value=0.0,
-                                  bound=0.0, severity="warning", detail=text))
-
-    def run(name: str, func: Callable[[], list[Violation]], skip: str | None = None) -> None:
-        if not cfg.enabled(name):
-            checks.append(CheckResult(name, "skipped", "disabled"))
-            return
-        if skip is not None:
-            checks.append(CheckResult(name, "skipped", skip))
-            return
-        start = time.perf_counter()
-        try:
-            found = func()
-        except (FrankaIcemError, ImportError) as exc:
-            logger.info("check %s could not run: %s", name, exc)
-            errors.append(Violation(kind="check_unavailable", joint=None, time=float(times[0]),
-                                    value=0.0, bound=0.0, detail=f"{name}: {exc}"))
-            checks.append(CheckResult(name, "failed", f"could not run: {exc}",
-                                      time.perf_counter() - start))
-            return
-        seconds = time.perf_counter() - start
-        errs = [v for v in found if v.severity == "error"]
-        errors.extend(errs)
-        warnings.extend(v for v in found if v.severity == "warning")
-        checks.append(CheckResult(name, "failed" if errs else "passed", "", seconds))
+        runner.warnings.append(Violation(kind="reader_note", joint=None, time=float(times[0]), value=0.0,
+                                         bound=0.0, severity="warning", detail=text))
 
     structure = check_structure(tl, cfg)
     seven = tl.q.shape[1] == 7
@@ -126,11 +103,73 @@ def validate_timeline(
             out += check_commanded(tl, cfg)
         return out
 
-    run("kinematics", kinematics)
+    runner.run("kinematics", kinematics)
     model_skip = None if seven and finite else (
         "needs 7 joints" if not seven else "non-finite samples")
 
     ctx = CheckContext(tl, cfg, boxes, plan=plan)
+    _run_model_checks(runner, ctx, plan, boxes, model_skip)
+    errors, warnings, checks = runner.errors, runner.warnings, runner.checks
+
+    for note in ctx.notes:
+        (errors if note.severity == "error" else warnings).append(note)
+    kept, suppressed = _cap(errors, cfg.max_violations_per_check)
+    kept_w, suppressed_w = _cap(warnings, cfg.max_violations_per_check)
+    duration = float(times[-1] - times[0])
+    return ValidationReport(
+        violations=tuple(kept),
+        warnings=tuple(kept_w),
+        checks=tuple(checks),
+        source=tl.source,
+        num_samples=tl.num_rows,
+        duration=duration,
+        suppressed=suppressed,
+        suppressed_warnings=suppressed_w,
+        config={**cfg.to_dict(), "obstacles": [b.to_dict() for b in boxes]},
+    )
+
+
+@dataclass
+class _CheckRunner:
+    """Runs the validator's checks in turn: skip rules, timing, and the errors and warnings
+    they find (a check that cannot run is a ``check_unavailable`` error at the first row's
+    nominal time)."""
+
+    cfg: ValidationConfig
+    times: NDArray[np.float64]
+    errors: list[Violation] = field(default_factory=list)
+    warnings: list[Violation] = field(default_factory=list)
+    checks: list[CheckResult] = field(default_factory=list)
+
+    def run(self, name: str, func: Callable[[], list[Violation]], skip: str | None = None) -> None:
+        """Runs check ``name`` unless the config disables it or ``skip`` gives a reason."""
+        if not self.cfg.enabled(name):
+            self.checks.append(CheckResult(name, "skipped", "disabled"))
+            return
+        if skip is not None:
+            self.checks.append(CheckResult(name, "skipped", skip))
+            return
+        start = time.perf_counter()
+        try:
+            found = func()
+        except (FrankaIcemError, ImportError) as exc:
+            logger.info("check %s could not run: %s", name, exc)
+            self.errors.append(Violation(kind="check_unavailable", joint=None, time=float(self.times[0]),
+                                         value=0.0, bound=0.0, detail=f"{name}: {exc}"))
+            self.checks.append(CheckResult(name, "failed", f"could not run: {exc}",
+                                           time.perf_counter() - start))
+            return
+        seconds = time.perf_counter() - start
+        errs = [v for v in found if v.severity == "error"]
+        self.errors.extend(errs)
+        self.warnings.extend(v for v in found if v.severity == "warning")
+        self.checks.append(CheckResult(name, "failed" if errs else "passed", "", seconds))
+
+
+def _run_model_checks(runner: _CheckRunner, ctx: CheckContext, plan: CartesianPlan | None,
+                      boxes: Sequence[SceneBox], model_skip: str | None) -> None:
+    """The checks on the robot model: torques, self and obstacle collisions, the Cartesian
+    path, and the plan (each imported only when it runs)."""
 
     def dynamics() -> list[Violation]:
         from franka_icem.validation.dynamics_checks import check_torques
@@ -159,29 +198,12 @@ def validate_timeline(
             return []
         return check_plan(ctx, plan)
 
-    run("dynamics", dynamics, model_skip)
-    run("self_collision", self_collision, model_skip)
-    run("obstacles", obstacle_collision,
-        model_skip or (None if boxes else "no obstacles given"))
-    run("cartesian", cartesian, model_skip)
-    run("plan", plan_checks, model_skip or (None if plan is not None else "no plan given"))
-
-    for note in ctx.notes:
-        (errors if note.severity == "error" else warnings).append(note)
-    kept, suppressed = _cap(errors, cfg.max_violations_per_check)
-    kept_w, suppressed_w = _cap(warnings, cfg.max_violations_per_check)
-    duration = float(times[-1] - times[0])
-    return ValidationReport(
-        violations=tuple(kept),
-        warnings=tuple(kept_w),
-        checks=tuple(checks),
-        source=tl.source,
-        num_samples=tl.num_rows,
-        duration=duration,
-        suppressed=suppressed,
-        suppressed_warnings=suppressed_w,
-        config={**cfg.to_dict(), "obstacles": [b.to_dict() for b in boxes]},
-    )
+    runner.run("dynamics", dynamics, model_skip)
+    runner.run("self_collision", self_collision, model_skip)
+    runner.run("obstacles", obstacle_collision,
+               model_skip or (None if boxes else "no obstacles given"))
+    runner.run("cartesian", cartesian, model_skip)
+    runner.run("plan", plan_checks, model_skip or (None if plan is not None else "no plan given"))
 
 
 def _cap(found: list[Violation], limit: int) -> tuple[list[Violation], dict[str, int]]:
