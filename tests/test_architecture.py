@@ -20,11 +20,6 @@ LONG_FUNCTIONS: dict[str, str] = {
     "franka_icem/execute/runner.py:execute_trajectory":
         "the robot session: connect, preflight, run, log and report share one try/finally that "
         "must stop the robot; not yet split into steps (issue 15, open)",
-    "franka_icem/plan_task.py:plan_task":
-        "the MPC run with its progress and metadata; not yet split into steps (issue 15, open)",
-    "franka_icem/validation/validator.py:validate_timeline":
-        "runs the validator's checks with their timing and skip rules; not yet a check list "
-        "like the replay's (issue 15, open)",
 }
 """``path:function`` -> why it is longer than :data:`MAX_FUNCTION_LINES` lines."""
 
