@@ -19,6 +19,12 @@ from franka_icem.experiments.grid import (
     parse_seeds,
     planner_display_name,
 )
+from franka_icem.experiments.options import (
+    ExperimentOptions,
+    PreparedExperiment,
+    experiment_from_options,
+    prepare_experiment,
+)
 from franka_icem.experiments.report import CellStats, ReportResult, aggregate, cells_from_rows, write_report
 from franka_icem.experiments.results import (
     COLUMNS,
@@ -47,7 +53,9 @@ __all__ = [
     "CellStats",
     "EpisodeSpec",
     "ExperimentError",
+    "ExperimentOptions",
     "ExperimentSpec",
+    "PreparedExperiment",
     "ReportResult",
     "ResultsFile",
     "ResultsFileError",
@@ -60,11 +68,13 @@ __all__ = [
     "cells_from_rows",
     "episode_output_dir",
     "experiment_from_dict",
+    "experiment_from_options",
     "latest_rows",
     "load_experiment",
     "parse_seeds",
     "plan_run",
     "planner_display_name",
+    "prepare_experiment",
     "read_results",
     "run_episode",
     "run_experiment",

@@ -28,7 +28,7 @@ from franka_icem.planners import PLANNER_NAMES
 from franka_icem.planners.config_file import planner_config_from_dict, planner_settings_table
 from franka_icem.tasks import TASK_NAMES, check_task_name
 
-__all__ = ["ExperimentOptions", "PreparedExperiment", "prepare_experiment"]
+__all__ = ["ExperimentOptions", "PreparedExperiment", "experiment_from_options", "prepare_experiment"]
 
 
 @dataclass(frozen=True)
