@@ -38,6 +38,7 @@ from franka_icem.experiments import (
 )
 from franka_icem.experiments.episode import episode_row
 from franka_icem.experiments.figures import FIGURES
+from franka_icem.experiments.options import ExperimentOptions, prepare_experiment
 from franka_icem.experiments.results import rewrite_results
 from franka_icem.paths import project_root
 
@@ -639,3 +640,20 @@ def test_task_override_narrows_cells_that_name_their_own_tasks() -> None:
     with pytest.raises(ConfigError, match="no cell runs task"):
         ExperimentSpec(name="n", base={"seeds": "0"},
                        cells=({"task": "push", "planner": "rs"},)).with_overrides(task="slide")
+
+
+def test_prepare_experiment_from_options(tmp_path: Path) -> None:
+    """The experiment command's options as a library call: grid, runner settings and run plan,
+    with the command's checks and messages."""
+    out = tmp_path / "r.csv"
+    prepared = prepare_experiment(out, None, ExperimentOptions(
+        tasks=("reach",), planners=("icem", "cem"), seeds="0-1", max_steps=(5,), workers=1, threads=1))
+    assert prepared.spec.name == "r"
+    assert [(e.planner, e.seed, e.max_steps) for e in prepared.episodes] == [
+        ("icem", 0, 5), ("icem", 1, 5), ("cem", 0, 5), ("cem", 1, 5)]
+    assert len(prepared.plan.pending) == 4 and prepared.plan.done == 0
+    assert prepared.config.workers == 1
+    with pytest.raises(ConfigError, match="give an experiment file or at least --task"):
+        prepare_experiment(out, None, ExperimentOptions())
+    with pytest.raises(ConfigError, match="not both"):
+        prepare_experiment(out, None, ExperimentOptions(tasks=("reach",), ray=True, ray_address="auto"))
