@@ -14,6 +14,8 @@ __all__ = [
     "HAND_MAX_SPEED",
     "HAND_MAX_WIDTH",
     "GripperAction",
+    "GripperEventRecord",
+    "gripper_events_from_metadata",
 ]
 
 HAND_MAX_WIDTH = 0.08
@@ -85,3 +87,54 @@ class GripperAction:
             epsilon_outer=float(data.get("epsilon_outer", 0.08)),
             duration=float(data.get("duration", 1.0)),
         )
+
+
+@dataclass(frozen=True)
+class GripperEventRecord:
+    """Where the IK put a gripper action in the plan, as a joint path's metadata records it
+    (``metadata["ik"]["events"]``, one per change of the gripper command).
+
+    Attributes:
+        waypoint: plan waypoint (row of the plan's ``tcp``) where the arm stops for the action.
+        close: True for closing, False for opening; None where the record does not say.
+        width: [m] target width of the action; None where the record does not say.
+    """
+
+    waypoint: int
+    close: bool | None = None
+    width: float | None = None
+
+    def to_dict(self) -> dict[str, Any]:
+        """The metadata entry (the on-disk form)."""
+        return {"waypoint": self.waypoint, "close": self.close, "width": self.width}
+
+    @classmethod
+    def from_dict(cls, data: Any) -> GripperEventRecord:
+        """Inverse of :meth:`to_dict`; only ``waypoint`` is required (an integer or anything
+        ``int()`` takes); a ``close`` that is not a bool or a ``width`` that is not a number reads as None.
+
+        Raises:
+            KeyError, TypeError, ValueError: for an entry without a usable ``waypoint``.
+        """
+        waypoint = int(data["waypoint"])
+        close = data.get("close")
+        width = data.get("width")
+        return cls(
+            waypoint=waypoint,
+            close=close if isinstance(close, bool) else None,
+            width=width if isinstance(width, int | float) and not isinstance(width, bool) else None,
+        )
+
+
+def gripper_events_from_metadata(metadata: Any) -> tuple[GripperEventRecord, ...] | None:
+    """The gripper events a trajectory's provenance records (``metadata["ik"]["events"]``), or
+    None when it records none or an entry lacks a usable waypoint (files from before the IK
+    recorded them, or written by other tools)."""
+    ik = metadata.get("ik") if isinstance(metadata, dict) else None
+    events = ik.get("events") if isinstance(ik, dict) else None
+    if not isinstance(events, list):
+        return None
+    try:
+        return tuple(GripperEventRecord.from_dict(e) for e in events)
+    except (AttributeError, KeyError, TypeError, ValueError):
+        return None

@@ -10,13 +10,14 @@ import pytest
 from numpy.testing import assert_allclose, assert_array_equal
 
 from franka_icem.errors import TrajectoryFormatError
-from franka_icem.gripper import GripperAction
+from franka_icem.gripper import GripperAction, GripperEventRecord, gripper_events_from_metadata
 from franka_icem.joint_trajectory import SAMPLE_PERIOD, JointTrajectory
 from franka_icem.limits import ARM_JOINT_NAMES, HOME_Q
 from franka_icem.trajectory_io import (
     CSV_COLUMNS,
     FORMATS,
     HOLD,
+    Timeline,
     default_suffix,
     detect_format,
     hold_rows,
@@ -240,3 +241,23 @@ def test_ros2_fast_reader_equals_the_yaml_parser(traj: JointTrajectory, tmp_path
     edited = tmp_path / "edited.yaml"
     edited.write_text(text)
     assert_array_equal(read_ros2(edited).q, slow.q)
+
+
+def test_gripper_events_are_read_from_the_ik_metadata() -> None:
+    """``metadata["ik"]["events"]`` (the file format) reads as typed records on the timeline and
+    writes back as the same entries; metadata without usable events reads as None."""
+    entries = [{"waypoint": 0, "close": False, "width": 0.08},
+               {"waypoint": 12, "close": True, "width": 0.031}]
+    events = gripper_events_from_metadata({"ik": {"events": entries}})
+    assert events == (GripperEventRecord(0, False, 0.08), GripperEventRecord(12, True, 0.031))
+    assert [e.to_dict() for e in events] == entries
+    assert gripper_events_from_metadata({"ik": {"events": [{"waypoint": "3"}]}}) == (GripperEventRecord(3),)
+    for bad in (None, {}, {"ik": []}, {"ik": {"events": {}}}, {"ik": {"events": [{"close": True}]}},
+                {"ik": {"events": [{"waypoint": "x"}]}}, {"ik": {"events": [[1]]}}):
+        assert gripper_events_from_metadata(bad) is None
+    q = np.tile(HOME_Q, (2, 1))
+    tl = Timeline(t=np.arange(2) * SAMPLE_PERIOD, q=q, dq=None, ddq=None, joint_names=ARM_JOINT_NAMES,
+                  segment=np.zeros(2, dtype=np.int64), metadata={"ik": {"events": entries}})
+    assert tl.gripper_events == events
+    assert Timeline(t=tl.t, q=q, dq=None, ddq=None, joint_names=ARM_JOINT_NAMES,
+                    segment=tl.segment).gripper_events is None

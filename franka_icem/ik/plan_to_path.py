@@ -36,7 +36,7 @@ from numpy.typing import NDArray
 
 from franka_icem.cartesian_plan import CartesianPlan
 from franka_icem.errors import ConfigError, IKError
-from franka_icem.gripper import HAND_MAX_WIDTH, GripperAction
+from franka_icem.gripper import HAND_MAX_WIDTH, GripperAction, GripperEventRecord
 from franka_icem.ik.base import IKBackend, IKStep, TrackingError, TrackingReport, orientation_error
 from franka_icem.ik.config import HandActionConfig, IKConfig
 from franka_icem.ik.obstacles import BoxObstacle, default_obstacles
@@ -82,6 +82,10 @@ class GripperEvent:
     close: bool
     width: float
     action: GripperAction
+
+    def record(self) -> GripperEventRecord:
+        """What a joint path's metadata records of the event (``metadata["ik"]["events"]``)."""
+        return GripperEventRecord(waypoint=self.waypoint, close=self.close, width=self.width)
 
 
 def make_backend(config: IKConfig, obstacles: Sequence[BoxObstacle]) -> IKBackend:
@@ -547,7 +551,7 @@ def plan_to_joint_path(
             "config": config.to_dict(),
             "start_q": q_start.tolist(),
             "obstacles": [o.to_dict() for o in obstacles],
-            "events": [{"waypoint": e.waypoint, "close": e.close, "width": e.width} for e in events],
+            "events": [e.record().to_dict() for e in events],
             "tracking": report.to_dict(),
             "wall_time_s": time.perf_counter() - wall,
         },

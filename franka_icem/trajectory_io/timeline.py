@@ -24,7 +24,7 @@ import numpy as np
 from numpy.typing import NDArray
 
 from franka_icem.errors import TrajectoryFormatError
-from franka_icem.gripper import GripperAction
+from franka_icem.gripper import GripperAction, GripperEventRecord, gripper_events_from_metadata
 from franka_icem.joint_trajectory import SAMPLE_PERIOD, JointTrajectory, TrajectorySegment
 from franka_icem.limits import ARM_JOINT_NAMES
 
@@ -90,6 +90,8 @@ class Timeline:
             when the format states no such time.
         segment_start_times: [s] when the file says each arm segment starts, from its first row
             (the ``json`` format's ``start_time``), or None when the format states none.
+        gripper_events: the plan waypoint of each gripper event as the IK recorded it (read from
+            ``metadata["ik"]["events"]``, not passed in), or None when the metadata records none.
     """
 
     t: Array
@@ -108,8 +110,10 @@ class Timeline:
     metadata: dict[str, Any] = field(default_factory=dict)
     action_start_times: tuple[float | None, ...] | None = None
     segment_start_times: tuple[float | None, ...] | None = None
+    gripper_events: tuple[GripperEventRecord, ...] | None = field(init=False, repr=False, compare=False)
 
     def __post_init__(self) -> None:
+        object.__setattr__(self, "gripper_events", gripper_events_from_metadata(self.metadata))
         t = np.asarray(self.t, dtype=np.float64)
         q = np.asarray(self.q, dtype=np.float64)
         if q.ndim != 2 or q.shape[0] < 1:

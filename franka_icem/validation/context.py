@@ -195,14 +195,10 @@ class CheckContext:
         plan = self.plan
         if plan is None or plan.objects is None:
             return None
-        ik = self.tl.metadata.get("ik") if isinstance(self.tl.metadata, dict) else None
-        events = ik.get("events") if isinstance(ik, dict) else None
-        if not isinstance(events, list):
+        events = self.tl.gripper_events
+        if events is None:
             return None
-        try:
-            waypoints = [0] + [int(e["waypoint"]) for e in events if int(e["waypoint"]) > 0]
-        except (KeyError, TypeError, ValueError):
-            return None
+        waypoints = [0] + [e.waypoint for e in events if e.waypoint > 0]
         if len(waypoints) != len(self.tl.gripper_actions) or max(waypoints) > plan.num_steps:
             return None
         names = [b.name for b in self.boxes if b.kind == "object"]
