@@ -298,3 +298,19 @@ def test_a_task_name_means_the_shipped_library_even_beside_a_folder_of_that_name
     library.parent.mkdir()
     library.write_bytes((shipped / "push.npz").read_bytes())
     assert resolve_transfer_library(str(library)) == library
+
+
+def test_robust_plan_reports_its_scenario_worlds(tmp_path: Path) -> None:
+    """`plan --robust K` ranks over K worlds and says in how many of the K - 1 scenario worlds the
+    plan solves the task; the plan's metadata carries the same count."""
+    out = tmp_path / "push.plan.json"
+    res = runner.invoke(app, ["plan", "--task", "push", "--seed", "0", "--max-steps", "2", "--robust", "3",
+                              "--samples", "8", "--elites", "2", "--horizon", "4", "--threads", "1",
+                              "-o", str(out)])
+    assert res.exit_code == 1, res.output  # 2 steps do not solve push
+    assert "scenario worlds" in res.output
+    meta = load_plan(out).metadata
+    assert meta["robust"] == {"trials": 3, "worlds": 2, "worlds_solved": 0}
+    assert meta["planner_config"]["robust_trials"] == 3
+    bad = runner.invoke(app, ["plan", "--task", "push", "--robust", "0", "-o", str(out)])
+    assert bad.exit_code == 2 and "robust" in bad.output

@@ -137,6 +137,10 @@ def _print_summary(result: PipelineResult, task: str, seed: int, attempts: int) 
 
     table.add_row("success in the twin", f"{ok(plan.success)} ({plan.num_steps} steps, "
                   f"{plan.metadata['wall_time_s']:.1f} s planning)")
+    robust = plan.metadata.get("robust")
+    if robust:
+        table.add_row("scenario worlds solved", f"{robust['worlds_solved']} of {robust['worlds']} (robust "
+                      f"planning, objects moved ~1 mm at the start, run open loop)")
     if result.export_error is not None:
         table.add_row("validation", f"[red]no[/]: {escape(result.export_error)}")
     elif result.export is not None:

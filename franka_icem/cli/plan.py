@@ -112,5 +112,9 @@ def plan(
         f"{verdict} after {result.plan.num_steps} steps in {meta['wall_time_s']:.1f} s "
         f"({result.physics_steps_per_s:,.0f} physics steps/s); plan written to {escape(str(path))}"
     )
+    robust = meta.get("robust")
+    if robust:
+        console.print(f"robust planning: the plan solves the task in {robust['worlds_solved']} of "
+                      f"{robust['worlds']} scenario worlds (objects moved ~1 mm at the start, run open loop)")
     if not result.plan.success:
         raise typer.Exit(code=1)
