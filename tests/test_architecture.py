@@ -17,9 +17,6 @@ LONG_FUNCTIONS: dict[str, str] = {
     "franka_icem/replay/simulation.py:simulate_replay":
         "one 1 kHz simulation loop; the recording buffers, hand model and contact recorder it "
         "fills live across the whole loop",
-    "franka_icem/execute/runner.py:execute_trajectory":
-        "the robot session: connect, preflight, run, log and report share one try/finally that "
-        "must stop the robot; not yet split into steps (issue 15, open)",
 }
 """``path:function`` -> why it is longer than :data:`MAX_FUNCTION_LINES` lines."""
 

@@ -21,7 +21,9 @@ from __future__ import annotations
 import logging
 import time
 from collections.abc import Callable
+from dataclasses import dataclass, field
 from pathlib import Path
+from typing import Any
 
 import numpy as np
 from numpy.typing import NDArray
@@ -30,10 +32,16 @@ from franka_icem.errors import ExecutionRefused
 from franka_icem.execute.config import ExecuteConfig
 from franka_icem.execute.franky_link import FrankyLink, MotionRecord
 from franka_icem.execute.log import ExecutionLog, SampleBlock
-from franka_icem.execute.preflight import PreflightResult, check_trajectory_file, start_offset
+from franka_icem.execute.preflight import (
+    PreflightResult,
+    StartOffset,
+    check_trajectory_file,
+    start_offset,
+)
 from franka_icem.execute.reference import segment_reference
 from franka_icem.execute.report import ExecutionReport, ExecutionStatus, HandResult, SegmentResult
 from franka_icem.io_utils import sha256_file
+from franka_icem.joint_trajectory import TrajectorySegment
 from franka_icem.versions import software_versions
 
 __all__ = ["execute_trajectory"]
@@ -102,6 +110,52 @@ def _log_header(log: ExecutionLog, pre: PreflightResult, cfg: ExecuteConfig) -> 
         log.add_header("OVERRIDE (--force)", o)
 
 
+@dataclass
+class _Session:
+    """One connected run: what every step reads and adds to, and :meth:`finish` reports."""
+
+    cfg: ExecuteConfig
+    pre: PreflightResult
+    link: FrankyLink
+    log: ExecutionLog
+    log_path: str | Path | None
+    say: Callable[[str], None]
+    t_run0: float
+    offset: StartOffset
+    common: dict[str, Any]
+    warnings: list[str] = field(default_factory=list)
+    moved: bool = False
+    segments: list[SegmentResult] = field(default_factory=list)
+    hand: list[HandResult] = field(default_factory=list)
+    t_first: float | None = None
+
+    def finish(self, status: ExecutionStatus, message: str) -> ExecutionReport:
+        """The report of the run so far (the arm's rest measured now); the log written if asked."""
+        link, log = self.link, self.log
+        # the arm's mean speed over about 20 ms from its displacement, not one velocity reading
+        # (franky-sim's idle servo chatters on joint 7 at +-0.08 rad/s with a 0.1 mrad amplitude)
+        t_a, samples = time.monotonic(), []
+        for _ in range(REST_SAMPLES):
+            samples.append(link.joint_state()[0])
+            time.sleep(0.002)
+        span = np.ptp(np.stack(samples), axis=0)
+        speed = float(np.max(span) / max(time.monotonic() - t_a, 1e-3))
+        t_end = link.time()
+        log.add_note(t_end - self.t_run0, f"{status}: {message}")
+        report = ExecutionReport(
+            status=status, message=message, moved_to_start=self.moved, segments=tuple(self.segments),
+            hand=tuple(self.hand), warnings=tuple(self.warnings),
+            executed_arm_duration=sum(s.executed_duration for s in self.segments),
+            executed_duration=0.0 if self.t_first is None else t_end - self.t_first,
+            at_rest=speed < REST_VELOCITY, final_speed=speed,
+            log_path=None if self.log_path is None else Path(self.log_path),
+            extra={"franky": link.versions(), "log_samples": log.num_samples}, **self.common,
+        )
+        if self.log_path is not None:
+            log.write(self.log_path)
+        return report
+
+
 def execute_trajectory(
     path: str | Path,
     config: ExecuteConfig,
@@ -110,6 +164,11 @@ def execute_trajectory(
     progress: Callable[[str], None] | None = None,
 ) -> ExecutionReport:
     """Run a validated trajectory file on the FR3 at ``config.host``.
+
+    The steps: pre-flight, connect (:func:`_connect`), move to the start
+    (:func:`_move_to_start`), check the hand (:func:`_check_hand_width`), then each segment and
+    the hand call after it (:func:`_run_segment`, :func:`_run_hand_call`). Every step that ends
+    the run early returns the report of :meth:`_Session.finish`.
 
     Args:
         path: the exported trajectory (csv, libfranka, ros2 or json, with its manifest).
@@ -134,130 +193,139 @@ def execute_trajectory(
             progress(text)
 
     pre = check_trajectory_file(path, force=cfg.force)
+    run = _connect(pre, cfg, log_path, say)
+    stopped = _move_to_start(run, confirm)
+    if stopped is not None:
+        return stopped
+    _check_hand_width(run)
+    traj = pre.trajectory
+    if cfg.dry_run:
+        return run.finish("dry_run", f"connected to {cfg.host}; {len(traj.segments)} segment(s) and "
+                          f"{len(traj.gripper_actions)} hand call(s) checked; nothing moved")
+    run.t_first = run.link.time()
+    for i, seg in enumerate(traj.segments):
+        stopped = _run_segment(run, i, seg)
+        if stopped is None and i < len(traj.gripper_actions):
+            stopped = _run_hand_call(run, i)
+        if stopped is not None:
+            return stopped
+    worst = max((float(np.max(np.abs(s.final_error))) for s in run.segments), default=0.0)
+    return run.finish("completed", f"{len(run.segments)} segment(s) and {len(run.hand)} hand call(s); "
+                      f"largest segment-end error {1e3 * worst:.2f} mrad")
+
+
+def _connect(pre: PreflightResult, cfg: ExecuteConfig, log_path: str | Path | None,
+             say: Callable[[str], None]) -> _Session:
+    """Start the log, connect, refuse a moving robot and measure how far it is from the start."""
     traj = pre.trajectory
     log = ExecutionLog()
     _log_header(log, pre, cfg)
     link = FrankyLink(cfg.host, with_hand=bool(traj.gripper_actions))
     f = cfg.speed_factor
-    warnings: list[str] = []
     q0, dq0 = link.joint_state()
     if np.max(np.abs(dq0)) > MOVING_VELOCITY:
         raise ExecutionRefused(f"the robot is moving (joint speed {np.max(np.abs(dq0)):.3f} rad/s); "
                                "wait until it is at rest")
     offset = start_offset(q0, traj.start_q)
     t_run0 = link.time()
-    moved = False
     common = dict(file=pre.path, host=cfg.host, config=cfg.to_dict(), start_offset=offset.max_abs,
                   overrides=pre.overrides,
                   file_arm_duration=sum(s.duration for s in traj.segments) / f,
                   file_duration=traj.duration / f)
+    return _Session(cfg=cfg, pre=pre, link=link, log=log, log_path=log_path, say=say, t_run0=t_run0,
+                    offset=offset, common=common)
 
-    def finish(status: ExecutionStatus, message: str, segments: list[SegmentResult],
-               hand: list[HandResult], t_first: float | None) -> ExecutionReport:
-        # the arm's mean speed over about 20 ms from its displacement, not one velocity reading
-        # (franky-sim's idle servo chatters on joint 7 at +-0.08 rad/s with a 0.1 mrad amplitude)
-        t_a, samples = time.monotonic(), []
-        for _ in range(REST_SAMPLES):
-            samples.append(link.joint_state()[0])
-            time.sleep(0.002)
-        span = np.ptp(np.stack(samples), axis=0)
-        speed = float(np.max(span) / max(time.monotonic() - t_a, 1e-3))
-        t_end = link.time()
-        log.add_note(t_end - t_run0, f"{status}: {message}")
-        report = ExecutionReport(
-            status=status, message=message, moved_to_start=moved, segments=tuple(segments),
-            hand=tuple(hand), warnings=tuple(warnings),
-            executed_arm_duration=sum(s.executed_duration for s in segments),
-            executed_duration=0.0 if t_first is None else t_end - t_first,
-            at_rest=speed < REST_VELOCITY, final_speed=speed,
-            log_path=None if log_path is None else Path(log_path),
-            extra={"franky": link.versions(), "log_samples": log.num_samples}, **common,  # type: ignore[arg-type]
-        )
-        if log_path is not None:
-            log.write(log_path)
-        return report
 
-    if offset.max_abs > cfg.start_tolerance:
-        question = (f"The robot is not at the trajectory's start: {offset.describe()}. "
-                    f"Move there with a slow joint motion (speed {cfg.approach_speed:.2f})?")
-        if cfg.dry_run:
-            warnings.append(f"not at the start ({offset.describe()}); a run would move there first "
+def _move_to_start(run: _Session, confirm: Callable[[str], bool] | None) -> ExecutionReport | None:
+    """When the arm is not at the start: move there if allowed (a dry run only warns), else
+    refuse. The report when the move was interrupted or aborted, else None."""
+    cfg, traj, offset = run.cfg, run.pre.trajectory, run.offset
+    if offset.max_abs <= cfg.start_tolerance:
+        return None
+    question = (f"The robot is not at the trajectory's start: {offset.describe()}. "
+                f"Move there with a slow joint motion (speed {cfg.approach_speed:.2f})?")
+    if cfg.dry_run:
+        run.warnings.append(f"not at the start ({offset.describe()}); a run would move there first "
                             "after confirmation")
-        elif cfg.assume_yes or (confirm is not None and confirm(question)):
-            say(f"moving to the trajectory's start ({offset.describe()})")
-            rec = link.move_to(traj.start_q, cfg.approach_speed, cfg.start_tolerance / 2,
-                               cfg.settle_velocity, cfg.settle_timeout + 5.0)
-            for b in _blocks(rec, -1, t_run0, "approach"):
-                log.add_block(b)
-            moved = True
-            if rec.interrupted:
-                return finish("interrupted", "Ctrl-C during the move to the start; stopped with a stop "
-                              "motion", [], [], None)
-            if rec.error is not None:
-                return finish("control_error", f"the move to the start was aborted: {rec.error}",
-                              [], [], None)
-            offset_after = start_offset(rec.final_q, traj.start_q)
-            if offset_after.max_abs > cfg.start_tolerance:
-                raise ExecutionRefused(f"after the move to the start, {offset_after.describe()}")
-        else:
-            raise ExecutionRefused(f"the robot is not at the trajectory's start: {offset.describe()}; "
-                                   "pass --yes to move there with a slow joint motion first")
-    width = link.hand_width()
+        return None
+    if not (cfg.assume_yes or (confirm is not None and confirm(question))):
+        raise ExecutionRefused(f"the robot is not at the trajectory's start: {offset.describe()}; "
+                               "pass --yes to move there with a slow joint motion first")
+    run.say(f"moving to the trajectory's start ({offset.describe()})")
+    rec = run.link.move_to(traj.start_q, cfg.approach_speed, cfg.start_tolerance / 2,
+                           cfg.settle_velocity, cfg.settle_timeout + 5.0)
+    for b in _blocks(rec, -1, run.t_run0, "approach"):
+        run.log.add_block(b)
+    run.moved = True
+    if rec.interrupted:
+        return run.finish("interrupted", "Ctrl-C during the move to the start; stopped with a stop motion")
+    if rec.error is not None:
+        return run.finish("control_error", f"the move to the start was aborted: {rec.error}")
+    offset_after = start_offset(rec.final_q, traj.start_q)
+    if offset_after.max_abs > cfg.start_tolerance:
+        raise ExecutionRefused(f"after the move to the start, {offset_after.describe()}")
+    return None
+
+
+def _check_hand_width(run: _Session) -> None:
+    """Warn when the hand's opening is not the file's initial width."""
+    traj = run.pre.trajectory
+    width = run.link.hand_width()
     if (traj.gripper_actions and np.isfinite(width)
             and abs(width - traj.initial_gripper_width) > HAND_WIDTH_WARNING):
-        warnings.append(f"the hand is open {1e3 * width:.1f} mm, the file starts at "
-                        f"{1e3 * traj.initial_gripper_width:.1f} mm")
-    if cfg.dry_run:
-        return finish("dry_run", f"connected to {cfg.host}; {len(traj.segments)} segment(s) and "
-                      f"{len(traj.gripper_actions)} hand call(s) checked; nothing moved", [], [], None)
+        run.warnings.append(f"the hand is open {1e3 * width:.1f} mm, the file starts at "
+                            f"{1e3 * traj.initial_gripper_width:.1f} mm")
 
-    segments: list[SegmentResult] = []
-    hand: list[HandResult] = []
-    t_first = link.time()
-    for i, seg in enumerate(traj.segments):
-        ref = segment_reference(seg, f)
-        say(f"segment {i}/{len(traj.segments)}: {ref.duration:.3f} s ({cfg.motion})")
-        if cfg.motion == "stream":
-            rec = link.stream_segment(ref, np.asarray(cfg.stiffness), cfg.settle_tolerance,
-                                      cfg.settle_velocity, cfg.settle_timeout)
-        else:
-            rec = link.waypoint_segment(ref, cfg.waypoint_step, cfg.settle_tolerance, cfg.settle_velocity,
-                                        cfg.settle_timeout)
-        for b in _blocks(rec, i, t_run0, "segment"):
-            log.add_block(b)
-        result = _segment_result(i, rec, ref.duration, seg.q[-1])
-        segments.append(result)
-        where = (f"segment {i} at t = {_last_rel(rec):.3f} s "
-                 f"of {ref.duration:.3f} s")
-        if rec.interrupted:
-            return finish("interrupted", f"Ctrl-C during {where}; the arm was stopped with a stop motion",
-                          segments, hand, t_first)
-        if rec.error is not None:
-            return finish("control_error", f"the robot aborted {where}: {rec.error}", segments, hand, t_first)
-        if not rec.settled:
-            warnings.append(f"segment {i} did not settle within {cfg.settle_tolerance * 1e3:.1f} mrad in "
+
+def _run_segment(run: _Session, i: int, seg: TrajectorySegment) -> ExecutionReport | None:
+    """Segment ``i`` as one motion, logged and scored. The report when it was interrupted or the
+    robot aborted it, else None (a segment that did not settle only warns)."""
+    cfg, link = run.cfg, run.link
+    ref = segment_reference(seg, cfg.speed_factor)
+    run.say(f"segment {i}/{len(run.pre.trajectory.segments)}: {ref.duration:.3f} s ({cfg.motion})")
+    if cfg.motion == "stream":
+        rec = link.stream_segment(ref, np.asarray(cfg.stiffness), cfg.settle_tolerance,
+                                  cfg.settle_velocity, cfg.settle_timeout)
+    else:
+        rec = link.waypoint_segment(ref, cfg.waypoint_step, cfg.settle_tolerance, cfg.settle_velocity,
+                                    cfg.settle_timeout)
+    for b in _blocks(rec, i, run.t_run0, "segment"):
+        run.log.add_block(b)
+    result = _segment_result(i, rec, ref.duration, seg.q[-1])
+    run.segments.append(result)
+    where = (f"segment {i} at t = {_last_rel(rec):.3f} s "
+             f"of {ref.duration:.3f} s")
+    if rec.interrupted:
+        return run.finish("interrupted", f"Ctrl-C during {where}; the arm was stopped with a stop motion")
+    if rec.error is not None:
+        return run.finish("control_error", f"the robot aborted {where}: {rec.error}")
+    if not rec.settled:
+        run.warnings.append(f"segment {i} did not settle within {cfg.settle_tolerance * 1e3:.1f} mrad in "
                             f"{cfg.settle_timeout:.1f} s (final error "
                             f"{1e3 * np.max(np.abs(result.final_error)):.2f} mrad)")
-        if i >= len(traj.gripper_actions):
-            continue
-        action = traj.gripper_actions[i]
-        say(f"hand call {i}: {action.kind} to {1e3 * action.width:.1f} mm")
-        t_call = link.time()
-        call = link.hand_call(action, action.duration / f + cfg.hand_timeout)
-        h = HandResult(index=i, after_segment=i, kind=action.kind, width=action.width, speed=action.speed,
-                       force=action.force, epsilon_inner=action.epsilon_inner,
-                       epsilon_outer=action.epsilon_outer, ok=call.ok, measured_width=call.width,
-                       is_grasped=call.is_grasped, duration=call.duration,
-                       expected_duration=action.duration / f, message=call.message)
-        hand.append(h)
-        log.add_hand(t_call - t_run0, h)
-        if call.interrupted:
-            return finish("interrupted", f"Ctrl-C during hand call {i} ({action.kind}) after segment {i}; "
-                          "the hand was stopped, the arm is at rest", segments, hand, t_first)
-        if not call.ok:
-            return finish("hand_failed", f"hand call {i} ({action.kind}) after segment {i} failed: "
-                          f"{call.message}; stopped with the arm at rest at the end of segment {i}",
-                          segments, hand, t_first)
-    worst = max((float(np.max(np.abs(s.final_error))) for s in segments), default=0.0)
-    return finish("completed", f"{len(segments)} segment(s) and {len(hand)} hand call(s); largest "
-                  f"segment-end error {1e3 * worst:.2f} mrad", segments, hand, t_first)
+    return None
+
+
+def _run_hand_call(run: _Session, i: int) -> ExecutionReport | None:
+    """The hand call after segment ``i``, logged. The report when it was interrupted or failed
+    (the arm at rest after its segment), else None."""
+    cfg, link = run.cfg, run.link
+    f = cfg.speed_factor
+    action = run.pre.trajectory.gripper_actions[i]
+    run.say(f"hand call {i}: {action.kind} to {1e3 * action.width:.1f} mm")
+    t_call = link.time()
+    call = link.hand_call(action, action.duration / f + cfg.hand_timeout)
+    h = HandResult(index=i, after_segment=i, kind=action.kind, width=action.width, speed=action.speed,
+                   force=action.force, epsilon_inner=action.epsilon_inner,
+                   epsilon_outer=action.epsilon_outer, ok=call.ok, measured_width=call.width,
+                   is_grasped=call.is_grasped, duration=call.duration,
+                   expected_duration=action.duration / f, message=call.message)
+    run.hand.append(h)
+    run.log.add_hand(t_call - run.t_run0, h)
+    if call.interrupted:
+        return run.finish("interrupted", f"Ctrl-C during hand call {i} ({action.kind}) after segment {i}; "
+                          "the hand was stopped, the arm is at rest")
+    if not call.ok:
+        return run.finish("hand_failed", f"hand call {i} ({action.kind}) after segment {i} failed: "
+                          f"{call.message}; stopped with the arm at rest at the end of segment {i}")
+    return None
