@@ -3,15 +3,20 @@
 :class:`TomlTable` wraps one parsed TOML table. Each read (``number``, ``vector``, ``string``, ...)
 checks type and range and records the key, and :meth:`TomlTable.finish` reports any key that was
 never read, so a misspelt field is an error instead of a silently ignored one. Every message
-names the file, the field, the bad value and what is valid. The twin scene files
-(:mod:`franka_icem.scene.reader`) are read with it.
+names the file, the field, the bad value and what is valid. :meth:`TomlTable.fields_of` reads
+the fields of a dataclass by their type hints. The twin scene files
+(:mod:`franka_icem.scene.reader`), the planner settings (:mod:`franka_icem.planners.config_file`)
+and the experiment files (:mod:`franka_icem.experiments.grid`) are read with it.
 """
 
 from __future__ import annotations
 
+import dataclasses
 import math
-from collections.abc import Sequence
-from typing import Any
+import types
+import typing
+from collections.abc import Collection, Mapping, Sequence
+from typing import Any, Literal
 
 from franka_icem.errors import ConfigError
 
@@ -19,11 +24,15 @@ __all__ = ["TomlTable"]
 
 
 class TomlTable:
-    """A TOML table being read; every read key is recorded so leftovers can be reported."""
+    """A TOML table being read; every read key is recorded so leftovers can be reported.
+
+    ``where`` is the table's path (``""`` for the document), ``origin`` what every message starts
+    with (the file; ``""`` for none, when the caller adds its own context).
+    """
 
     def __init__(self, data: Any, where: str, origin: str) -> None:
         if not isinstance(data, dict):
-            raise ConfigError(f"{origin}: field {where!r} must be a table, got {data!r}")
+            raise ConfigError(f"{_prefix(origin)}field {where!r} must be a table, got {data!r}")
         self.data: dict[str, Any] = data
         self.where = where
         self.origin = origin
@@ -33,7 +42,7 @@ class TomlTable:
         return f"{self.where}.{key}" if self.where else key
 
     def fail(self, key: str, value: Any, valid: str) -> ConfigError:
-        return ConfigError(f"{self.origin}: field {self.name(key)!r} = {value!r} is invalid; {valid}")
+        return ConfigError(f"{_prefix(self.origin)}field {self.name(key)!r} = {value!r} is invalid; {valid}")
 
     def has(self, key: str) -> bool:
         return key in self.data
@@ -43,7 +52,7 @@ class TomlTable:
         if key not in self.data:
             if required:
                 hint = f"; {valid}" if valid else ""
-                raise ConfigError(f"{self.origin}: missing field {self.name(key)!r}{hint}")
+                raise ConfigError(f"{_prefix(self.origin)}missing field {self.name(key)!r}{hint}")
             return None
         return self.data[key]
 
@@ -134,13 +143,72 @@ class TomlTable:
             raise self.fail(key, value, "expected an array of tables ([[...]])")
         return [TomlTable(v, f"{self.name(key)}[{i}]", self.origin) for i, v in enumerate(value)]
 
+    def fields_of(self, cls: type, skip: Collection[str] = (),
+                  notes: Mapping[str, str] | None = None) -> dict[str, Any]:
+        """The fields of dataclass ``cls`` that this table gives, each checked against its type
+        hint, for :func:`dataclasses.replace` on a base (absent fields are left out; every field
+        but those in ``skip`` counts as read). ``notes`` adds to a field's "expected ..." text.
+
+        The hints read: ``bool``, ``int``, ``float`` (an integer is taken as a float), a
+        ``Literal`` of strings (the choices) and ``tuple[...]`` of a fixed length (a list of that
+        length, optionally ``| None``; the items are left to the dataclass). Ranges are the
+        dataclass's own checks.
+        """
+        hints = typing.get_type_hints(cls)
+        out: dict[str, Any] = {}
+        for f in dataclasses.fields(cls):
+            if f.name in skip:
+                continue
+            value = self.raw(f.name, required=False)
+            if value is not None:
+                out[f.name] = self._typed(f.name, value, hints[f.name], (notes or {}).get(f.name, ""))
+        return out
+
+    def _typed(self, key: str, value: Any, hint: Any, note: str) -> Any:
+        """``value`` checked against the type hint ``hint`` (see :meth:`fields_of`)."""
+        origin = typing.get_origin(hint)
+        if origin in (typing.Union, types.UnionType):
+            args = [a for a in typing.get_args(hint) if a is not type(None)]
+            if len(args) == 1:
+                return self._typed(key, value, args[0], note)
+        ok, valid = False, ""
+        if hint is bool:
+            ok, valid = isinstance(value, bool), "expected true or false"
+        elif hint is int:
+            ok, valid = isinstance(value, int) and not isinstance(value, bool), "expected an integer"
+        elif hint is float:
+            ok, valid = isinstance(value, int | float) and not isinstance(value, bool), "expected a number"
+            value = float(value) if ok else value
+        elif origin is Literal:
+            choices = [str(c) for c in typing.get_args(hint)]
+            ok, valid = isinstance(value, str) and value in choices, f"valid choices: {', '.join(choices)}"
+        elif origin is tuple and Ellipsis not in typing.get_args(hint):
+            n = len(typing.get_args(hint))
+            ok, valid = isinstance(value, list) and len(value) == n, f"expected a list of {n} items"
+            value = tuple(value) if ok else value
+        else:
+            raise TypeError(f"TomlTable.fields_of cannot read field {key!r} of type {hint!r}")
+        if not ok:
+            raise self.fail(key, value, f"{valid}{' ' + note if note else ''}")
+        return value
+
+    def known(self, keys: Collection[str]) -> dict[str, Any]:
+        """The raw values of those of ``keys`` the table gives, all counted as read (the caller
+        checks them)."""
+        self.used.update(keys)
+        return {k: v for k, v in self.data.items() if k in keys}
+
     def finish(self) -> None:
         unknown = sorted(set(self.data) - self.used)
         if unknown:
             raise ConfigError(
-                f"{self.origin}: unknown field {self.name(unknown[0])!r}; valid fields"
+                f"{_prefix(self.origin)}unknown field {self.name(unknown[0])!r}; valid fields"
                 f"{' of ' + repr(self.where) if self.where else ''}: {', '.join(sorted(self.used))}"
             )
+
+
+def _prefix(origin: str) -> str:
+    return f"{origin}: " if origin else ""
 
 
 def _unit(unit: str) -> str:

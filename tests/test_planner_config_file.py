@@ -27,12 +27,17 @@ def test_toml_file_sets_planner_and_transfer_fields(tmp_path: Path) -> None:
 @pytest.mark.parametrize(
     ("text", "match"),
     [
-        ("[planner]\nsampels = 3\n", "unknown key planner.sampels; valid keys: elites"),
-        ("[planner]\nsamples = 'many'\n", "planner.samples must be an integer"),
-        ("[planner]\nkeep_elites = 1\n", "planner.keep_elites must be true or false"),
-        ("[planer]\nsamples = 3\n", r"unknown table\(s\) planer"),
-        ("[planner.transfer]\nelite_split = [1, 2]\n", "elite_split must be a list of three"),
+        ("[planner]\nsampels = 3\n", r"unknown field 'planner\.sampels'; valid fields of 'planner': elites"),
+        ("[planner]\nsamples = 'many'\n", "field 'planner.samples' = 'many' is invalid; expected an integer"),
+        ("[planner]\nkeep_elites = 1\n", "field 'planner.keep_elites' = 1 is invalid; expected true or fals"),
+        ("[planer]\nsamples = 3\n", "unknown field 'planer'; valid fields: planner"),
+        ("[planner.transfer]\nelite_split = [1, 2]\n",
+         r"'planner\.transfer\.elite_split' = \[1, 2\] is invalid; expected a list of 3 items \(integers"),
         ("[planner]\nsamples = 5\nelites = 10\n", "must not exceed samples"),
+        ("[planner.transfer]\nalignment = 'sideways'\n",
+         "field 'planner.transfer.alignment' = 'sideways' is invalid; valid choices: clamp, stop, phase"),
+        ("[planner]\nrobust_score = 3\n", "field 'planner.robust_score' = 3 is invalid; valid choices: mean"),
+        ("planner = 3\n", "field 'planner' must be a table, got 3"),
         ("[planner\n", "not valid TOML"),
     ],
 )
@@ -56,5 +61,6 @@ def test_set_items() -> None:
     assert cfg.transfer.alignment == "clamp" and cfg.transfer.elite_split == (6, 10, 4)
     with pytest.raises(ConfigError, match="expected KEY=VALUE"):
         parse_planner_settings(["samples"], PlannerConfig())
-    with pytest.raises(ConfigError, match=r"unknown key planner\.transfer\.sideways"):
+    with pytest.raises(ConfigError, match=r"--set: unknown field 'planner\.transfer\.sideways'; valid fields "
+                                          r"of 'planner\.transfer': alignment"):
         parse_planner_settings(["transfer.sideways=1"], PlannerConfig())

@@ -437,7 +437,8 @@ def _episode_request(values: Mapping[str, Any], merged: Mapping[str, Any], seed:
     if planner is not None and planner not in PLANNER_NAMES:
         raise ConfigError(f"{where}: unknown planner {planner!r}; valid: {', '.join(PLANNER_NAMES)}")
     try:
-        config = planner_config_from_dict(merged.get("settings", {}), TASK_DEFAULTS[task].config)
+        config = planner_config_from_dict(merged.get("settings", {}), TASK_DEFAULTS[task].config,
+                                          where="settings")
         given = {k: values[k] for k in _PLANNER_AXES if k in values}
         if given:
             config = config.replace(**given)

@@ -108,7 +108,7 @@ def _check_options(spec: Path | None, options: ExperimentOptions) -> dict[str, A
     if options.seeds is not None:
         parse_seeds(options.seeds)
     table = planner_settings_table(list(options.settings))
-    planner_config_from_dict(table)  # unknown keys and bad values fail here, naming the key
+    planner_config_from_dict(table, origin="--set")  # unknown keys and bad values fail here, naming the key
     if options.ray_address is not None and options.ray:
         raise ConfigError("give --ray (a local instance) or --ray-address ADDR, not both")
     return table

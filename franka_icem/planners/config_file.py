@@ -14,20 +14,22 @@ The file may hold a ``[planner]`` table with :class:`PlannerConfig` fields and a
     elite_split = [6, 10, 4]
     alignment = "stop"
 
-Unknown keys and wrong types are errors naming the key, the value and what is valid.
+It is read with the strict reader :class:`~franka_icem.toml_reader.TomlTable`: unknown keys and
+wrong types are errors naming the key (``planner.transfer.alignment``), the value and what is
+valid; ranges are :class:`PlannerConfig`'s own checks.
 """
 
 from __future__ import annotations
 
 import dataclasses
 import tomllib
-import typing
 from pathlib import Path
 from typing import Any
 
 from franka_icem.errors import ConfigError
 from franka_icem.io_utils import load_toml_input
 from franka_icem.planners.config import PlannerConfig, TransferConfig
+from franka_icem.toml_reader import TomlTable
 
 __all__ = [
     "load_planner_config",
@@ -37,47 +39,30 @@ __all__ = [
 ]
 
 
-def _coerce(cls: type, table: dict[str, Any], where: str) -> dict[str, Any]:
-    hints = typing.get_type_hints(cls)
-    names = {f.name for f in dataclasses.fields(cls)}
-    out: dict[str, Any] = {}
-    for key, value in table.items():
-        if key not in names:
-            raise ConfigError(
-                f"unknown key {where}.{key}; valid keys: {', '.join(sorted(names))}"
-            )
-        hint = hints[key]
-        if hint is bool and not isinstance(value, bool):
-            raise ConfigError(f"{where}.{key} must be true or false, got {value!r}")
-        if hint is int and (not isinstance(value, int) or isinstance(value, bool)):
-            raise ConfigError(f"{where}.{key} must be an integer, got {value!r}")
-        if hint is float:
-            if not isinstance(value, int | float) or isinstance(value, bool):
-                raise ConfigError(f"{where}.{key} must be a number, got {value!r}")
-            value = float(value)
-        if key == "elite_split" and value is not None:
-            if not isinstance(value, list) or len(value) != 3:
-                raise ConfigError(
-                    f"{where}.{key} must be a list of three integers [shifted, transferred, "
-                    f"sampled], got {value!r}"
-                )
-            value = tuple(value)
-        out[key] = value
-    return out
+_NOTES = {"elite_split": "(integers: shifted, transferred, sampled)"}
+"""What a field's value means, added to its message."""
 
 
-def planner_config_from_dict(data: dict[str, Any], base: PlannerConfig | None = None) -> PlannerConfig:
-    """Apply a ``[planner]`` table (with optional ``transfer`` sub-table) on top of ``base``."""
+def planner_config_from_dict(data: dict[str, Any], base: PlannerConfig | None = None,
+                             origin: str = "", where: str = "planner") -> PlannerConfig:
+    """Apply a ``[planner]`` table (with optional ``transfer`` sub-table) on top of ``base``.
+
+    ``where`` is the table's path in messages (``planner.transfer.alignment``), ``origin`` what
+    they start with (the file, ``--set``; empty: the caller adds its own context).
+    """
     base = base or PlannerConfig()
-    table = dict(data)
-    transfer_table = table.pop("transfer", None)
-    changes = _coerce(PlannerConfig, table, "planner")
-    changes.pop("transfer", None)
-    if transfer_table is not None:
-        if not isinstance(transfer_table, dict):
-            raise ConfigError("planner.transfer must be a table")
-        tchanges = _coerce(TransferConfig, transfer_table, "planner.transfer")
+    table = TomlTable(data, where, origin)
+    return _read_planner(table, base)
+
+
+def _read_planner(table: TomlTable, base: PlannerConfig) -> PlannerConfig:
+    changes = table.fields_of(PlannerConfig, skip=("transfer",))
+    transfer = table.table("transfer", required=False)
+    if transfer is not None:
+        tchanges = transfer.fields_of(TransferConfig, notes=_NOTES)
+        transfer.finish()
         changes["transfer"] = dataclasses.replace(base.transfer, **tchanges)
+    table.finish()
     return dataclasses.replace(base, **changes)
 
 
@@ -89,12 +74,10 @@ def load_planner_config(path: str | Path, base: PlannerConfig | None = None) -> 
     """
     path = Path(path)
     data = load_toml_input(path, "planner config file")
-    unknown = set(data) - {"planner"}
-    if unknown:
-        raise ConfigError(
-            f"unknown table(s) {', '.join(sorted(unknown))} in {str(path)!r}; valid: [planner]"
-        )
-    return planner_config_from_dict(data.get("planner", {}), base)
+    root = TomlTable(data, "", str(path))
+    planner = root.table("planner", required=False)
+    root.finish()
+    return _read_planner(planner or TomlTable({}, "planner", str(path)), base or PlannerConfig())
 
 
 def parse_planner_settings(items: list[str], base: PlannerConfig) -> PlannerConfig:
@@ -107,7 +90,7 @@ def parse_planner_settings(items: list[str], base: PlannerConfig) -> PlannerConf
     Raises:
         ConfigError: for a malformed item, an unknown key or a bad value.
     """
-    return planner_config_from_dict(planner_settings_table(items), base)
+    return planner_config_from_dict(planner_settings_table(items), base, origin="--set")
 
 
 def planner_settings_table(items: list[str]) -> dict[str, Any]:
