@@ -160,7 +160,7 @@ def test_duplicates_are_kept_once_and_label_conflicts_fail() -> None:
         ({"task": "push", "planner": "ppo"}, "unknown planner 'ppo'; valid: rs, cem, icem, icem-tl"),
         ({"task": "push", "reward": "staged"}, "no reward kind 'staged'; valid kinds: dense, sparse, shaped"),
         ({"task": "push", "samples": 4, "elites": 10}, "elites .10. must not exceed samples .4."),
-        ({"task": "push", "colour": "red"}, "unknown key 'colour' in the experiment; valid keys: cell, "),
+        ({"task": "push", "colour": "red"}, "the experiment: unknown field 'colour'; valid fields: cell, "),
         ({"task": "push", "cell": [{"seed": 1}]},
          r"unknown key 'seed' in experiment 'x' \[\[cell\]\] 1; valid"),
         ({"task": "push", "settings": {"samplez": 3}},
@@ -608,7 +608,7 @@ def test_cli_spec_with_unknown_key(tmp_path: Path) -> None:
     spec.write_text('task = "push"\nsamples = 16\nseedz = "0-3"\n')
     res = runner.invoke(app, ["experiment", str(spec), "-o", str(tmp_path / "r.csv"), "--dry-run"])
     assert res.exit_code == 2
-    assert "unknown key 'seedz'" in " ".join(res.output.split())
+    assert "bad.toml: unknown field 'seedz'; valid fields: cell," in " ".join(res.output.split())
 
 
 def test_cli_report(tmp_path: Path) -> None:

@@ -51,6 +51,7 @@ from franka_icem.plan_task import TASK_DEFAULTS, TaskPlanConfig
 from franka_icem.planners import PLANNER_NAMES, PlannerConfig, resolve_transfer_library
 from franka_icem.planners.config_file import planner_config_from_dict
 from franka_icem.tasks import TASK_NAMES, TASKS, check_task_name
+from franka_icem.toml_reader import TomlTable
 
 __all__ = [
     "AXIS_KEYS",
@@ -80,7 +81,6 @@ _INT_AXES = ("samples", "elites", "iterations", "horizon", "max_steps", "settle_
 _FLOAT_AXES = ("rest_time",)
 _PLANNER_AXES = ("samples", "elites", "iterations", "horizon")
 _CELL_KEYS = (*AXIS_KEYS, "seeds", "label", "twin", "settings")
-_TOP_KEYS = ("name", "description", "mode", *_CELL_KEYS, "cell")
 
 _PLANNER_NAMES_SHOWN = {"rs": "RS", "cem": "CEM", "icem": "iCEM", "icem-tl": "iCEM+TL"}
 
@@ -494,18 +494,17 @@ def experiment_from_dict(data: Mapping[str, Any], source: Path | None = None) ->
     Raises:
         ConfigError: for an unknown key, a wrong type or an invalid value.
     """
-    where = str(source) if source is not None else "the experiment"
-    _check_keys(data, _TOP_KEYS, where)
-    cells = data.get("cell", [])
-    if not isinstance(cells, list):
-        raise ConfigError(f"{where}: cell must be an array of tables ([[cell]])")
-    name = data.get("name", source.stem if source is not None else "")
-    for key in ("name", "mode", "description"):
-        if key in data and not isinstance(data[key], str):
-            raise ConfigError(f"{where}: {key} must be a string, got {data[key]!r}")
-    base = {k: v for k, v in data.items() if k not in ("name", "description", "mode", "cell")}
-    return ExperimentSpec(name=name, mode=data.get("mode", "plan"), description=data.get("description", ""),
-                          base=base, cells=tuple(cells), source=source)
+    root = TomlTable(data, "", str(source) if source is not None else "the experiment")
+    name = root.string("name", default=source.stem if source is not None else "")
+    mode = root.string("mode", default="plan")
+    description = root.string("description", default="")
+    cells = root.raw("cell", required=False)
+    if cells is not None and not isinstance(cells, list):
+        raise root.fail("cell", cells, "expected an array of tables ([[cell]])")
+    base = root.known(_CELL_KEYS)  # the axes, seeds, label, twin and settings: ExperimentSpec checks them
+    root.finish()
+    return ExperimentSpec(name=name, mode=mode, description=description, base=base,
+                          cells=tuple(cells or ()), source=source)
 
 
 def load_experiment(path: str | Path) -> ExperimentSpec:
