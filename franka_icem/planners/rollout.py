@@ -139,31 +139,32 @@ class BatchRollout:
         if states.ndim != 2 or states.shape[1] != self.problem.state_size or m > len(self._ids) - 1:
             raise PlanningError(f"states must have shape (m, {self.problem.state_size}) with m <= "
                                 f"{len(self._ids) - 1}, got {states.shape}")
-        ids = self._ids[m]
         self.batch.state[:m] = states
         act = np.broadcast_to(np.asarray(action, dtype=np.float64), (m, self.problem.action_dim))
-        self._ctrl[:m] = self.problem.action_to_ctrl(self._qpos[:m], self._qvel[:m], self._ctrl[:m], act)
         try:
-            self.batch.step(ids, nstep=self.problem.substeps)
+            self._control_step(m, act)
         except mujoco.batch.SimulationError as exc:
             raise PlanningError(f"a scenario world failed to step: {exc}") from exc
         self.physics_steps += m * self.problem.substeps
         return np.array(self.batch.state[:m])
 
+    def _control_step(self, n: int, action: Array) -> None:
+        """One control step of simulations 0..n-1: ``action`` (n, d) mapped to controls from their
+        current states, then ``substeps`` physics steps (raises ``mujoco.batch.SimulationError``)."""
+        self._ctrl[:n] = self.problem.action_to_ctrl(self._qpos[:n], self._qvel[:n], self._ctrl[:n], action)
+        self.batch.step(self._ids[n], nstep=self.problem.substeps)
+
     def _simulate(self, states: Array, actions: Array) -> RolloutResult:
         """Simulate sequence i from ``states[i]`` (or the one state, broadcast)."""
         n, h, _ = actions.shape
-        ids = self._ids[n]
         self.batch.state[:n] = states
         nq, nv = self._qpos.shape[1], self._qvel.shape[1]
         qpos = np.empty((n, h, nq))
         qvel = np.empty((n, h, nv))
-        a2c = self.problem.action_to_ctrl
         substeps = self.problem.substeps
         try:
             for t in range(h):
-                self._ctrl[:n] = a2c(self._qpos[:n], self._qvel[:n], self._ctrl[:n], actions[:, t])
-                self.batch.step(ids, nstep=substeps)
+                self._control_step(n, actions[:, t])
                 qpos[:, t] = self._qpos[:n]
                 qvel[:, t] = self._qvel[:n]
         except mujoco.batch.SimulationError as exc:
