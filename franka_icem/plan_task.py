@@ -336,8 +336,7 @@ def _scenario_outcome(planner: Planner, env: TwinEnv, task: Task, episode: Episo
         return None
     for action in tail:
         worlds = planner.rollout.advance(worlds, action)
-    nq, nv = env.model.nq, env.model.nv
-    states = env.decode(worlds[:, 1:1 + nq], worlds[:, 1 + nq:1 + nq + nv])
+    states = env.decode_states(worlds)
     solved = np.asarray(task.success(states, episode), dtype=bool).reshape(-1)
     return {"trials": planner.config.robust_trials, "worlds": int(solved.size),
             "worlds_solved": int(solved.sum())}

@@ -425,3 +425,16 @@ def test_perturb_states_moves_only_free_objects_a_little() -> None:
     assert_allclose(out[:, rest], np.repeat(state[None, rest], 50, axis=0), atol=0)
     with pytest.raises(ConfigError, match="states must have shape"):
         env.perturb_states(state, np.random.default_rng(0))
+
+
+def test_decode_states_reads_qpos_and_qvel_out_of_state_vectors(env: TwinEnv) -> None:
+    env.reset(1)
+    env.step(np.array([0.5, -0.3, 0.2, 1.0]))
+    batch = env.decode_states(np.repeat(env.get_state()[None], 3, axis=0))
+    now = env.state()
+    assert batch.tcp.shape == (3, 3)
+    assert_allclose(batch.tcp, np.repeat(now.tcp[None], 3, axis=0), atol=0)
+    assert_allclose(batch.objects_pos, np.repeat(now.objects_pos[None], 3, axis=0), atol=0)
+    assert_allclose(batch.tcp_vel, np.repeat(now.tcp_vel[None], 3, axis=0), atol=0)
+    with pytest.raises(ConfigError, match="states must have shape"):
+        env.decode_states(env.get_state())

@@ -158,6 +158,9 @@ class TwinEnv:
             [m.body(f"{GOAL_PREFIX}{k}").mocapid[0] for k in range(max(1, task.n_goals))])
         self.episode: Episode | None = None
         self._state_size = mujoco.mj_stateSize(m, STATE_SPEC)
+        # where qpos and qvel lie in a STATE_SPEC vector: [time, qpos, qvel, act, ...]
+        self._state_qpos = slice(1, 1 + m.nq)
+        self._state_qvel = slice(1 + m.nq, 1 + m.nq + m.nv)
         mujoco.mj_forward(m, self.data)
         # the hand housing's collision box: centre relative to the TCP and half extents, in the
         # base frame (the hand points down with yaw 0 and never turns)
@@ -494,7 +497,7 @@ class TwinEnv:
         if n_obj == 0:
             return out
         k = out.shape[0]
-        qpos = out[:, 1:1 + self.model.nq]  # mjSTATE_INTEGRATION starts with the time
+        qpos = out[:, self._state_qpos]
         tcp = qpos[:, self.slide_qpos_idx]
         pos = qpos[:, self.object_qpos_idx[:, :3]]
         radius = np.array([o.footprint_radius for o in self.cfg.objects[:n_obj]])
@@ -512,7 +515,7 @@ class TwinEnv:
         w, x, y, z = quat[..., 0], quat[..., 1], quat[..., 2], quat[..., 3]
         turned = np.stack([c * w - s_ * z, c * x - s_ * y, c * y + s_ * x, c * z + s_ * w], axis=-1)
         qpos[:, self.object_qpos_idx[:, 3:]] = turned
-        out[:, 1:1 + self.model.nq] = qpos
+        out[:, self._state_qpos] = qpos
         return out
 
     def objects_held(self, qpos: Array) -> NDArray[np.bool_]:
@@ -546,6 +549,14 @@ class TwinEnv:
                   & (np.abs(rel[..., 1]) <= 0.5 * self.max_width + half[:, 1])
                   & (rel[..., 2] >= -half[:, 2]) & (rel[..., 2] <= _PAD_HEIGHT + half[:, 2]))
         return np.asarray(inside)
+
+    def decode_states(self, states: Array) -> StateBatch:
+        """:meth:`decode` of (k, nstate) mjSTATE_INTEGRATION vectors (from :meth:`get_state` or a
+        planner's scenario worlds): a :class:`StateBatch` of leading shape ``(k,)``."""
+        states = np.asarray(states, dtype=np.float64)
+        if states.ndim != 2 or states.shape[1] != self._state_size:
+            raise ConfigError(f"states must have shape (k, {self._state_size}), got {states.shape}")
+        return self.decode(states[:, self._state_qpos], states[:, self._state_qvel])
 
     def decode(self, qpos: Array, qvel: Array) -> StateBatch:
         """Task-relevant state from qpos / qvel of any leading shape (index arrays only).
