@@ -79,9 +79,9 @@ def test_elites_are_shifted_one_step_with_a_fresh_last_action(model) -> None:
     seen: list[np.ndarray] = []
     original = planner.rollout.evaluate
 
-    def spy(state, actions):
+    def spy(state, actions, *robust):
         seen.append(actions.copy())
-        return original(state, actions)
+        return original(state, actions, *robust)
 
     planner.rollout.evaluate = spy  # type: ignore[method-assign]
     planner.plan(state)
@@ -97,9 +97,9 @@ def test_kept_elites_are_not_resimulated(model) -> None:
     counts: list[int] = []
     original = planner.rollout.evaluate
 
-    def spy(state, actions):
+    def spy(state, actions, *robust):
         counts.append(actions.shape[0])
-        return original(state, actions)
+        return original(state, actions, *robust)
 
     planner.rollout.evaluate = spy  # type: ignore[method-assign]
     planner.plan(ToySystem(model).get_state())

@@ -190,8 +190,7 @@ class Planner:
                     origins.append(np.full(injected.shape[0], ORIGIN_TRANSFERRED, dtype=np.int8))
             actions = np.concatenate(parts)
             origin = np.concatenate(origins)
-            result = (self.rollout.evaluate(state, actions) if starts is None else
-                      self.rollout.evaluate(state, actions, starts, cfg.robust_score, cfg.robust_quantile))
+            result = self.rollout.evaluate(state, actions, starts, cfg.robust_score, cfg.robust_quantile)
             returns = result.returns
             rollouts += actions.shape[0]
             if not np.all(np.isfinite(returns)):
