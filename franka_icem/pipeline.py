@@ -1,5 +1,5 @@
 """The whole product in one call: plan in the twin -> export (IK, retiming, validation) -> replay
-on the 7-DoF FR3 in the same scene.
+on the 7-DoF FR3 in the same scene -> optionally, the robustness score over perturbed tables.
 
 This is the library function behind ``franka-icem pipeline``; each stage is the same function
 its own command calls, so a pipeline run and the stage-by-stage commands give the same files.
@@ -22,6 +22,7 @@ from franka_icem.planners import MPCProgress
 if TYPE_CHECKING:
     from franka_icem.export.exporter import ExportResult
     from franka_icem.replay.report import ReplayReport
+    from franka_icem.robustness import RobustnessReport
 
 __all__ = ["PipelineConfig", "PipelineResult", "run_pipeline"]
 
@@ -45,6 +46,13 @@ class PipelineConfig:
             until one succeeds in the twin, validates and succeeds on the FR3 replay; the
             replay is the filter that tells a plan which only works in the twin. Attempt k > 1
             writes its files with the suffix ``_try<k>``.
+        robustness: trials of the robustness score of a trajectory that passed the FR3 replay
+            (:func:`franka_icem.robustness.score_robustness`; 0: not scored). The score is
+            written into the export manifest.
+        min_robustness: with ``robustness``, an attempt whose score is below this fails (and the
+            next attempt plans again); None: the score is only reported.
+        robustness_seed: seed of the robustness draws.
+        robustness_workers: worker processes of the robustness trials (0: one per core).
     """
 
     out_dir: Path
@@ -55,10 +63,22 @@ class PipelineConfig:
     video_fps: int = 15
     video_size: tuple[int, int] = (480, 368)
     attempts: int = 1
+    robustness: int = 0
+    min_robustness: float | None = None
+    robustness_seed: int = 0
+    robustness_workers: int = 0
 
     def __post_init__(self) -> None:
         if self.attempts < 1:
             raise ConfigError(f"attempts must be >= 1, got {self.attempts}")
+        if self.robustness < 0:
+            raise ConfigError(f"robustness must be a number of trials >= 0, got {self.robustness}")
+        if self.min_robustness is not None:
+            if not 0.0 <= self.min_robustness <= 1.0:
+                raise ConfigError(f"min_robustness must be a success rate in [0, 1], got "
+                                  f"{self.min_robustness!r}")
+            if self.robustness == 0:
+                raise ConfigError("min_robustness needs robustness trials (robustness >= 1)")
 
 
 @dataclass(frozen=True)
@@ -71,6 +91,8 @@ class PipelineResult:
         export: the export result (None if planning failed or export raised).
         export_error: the reason the export stopped, if it did.
         replay: the FR3 replay report (None if there was nothing to replay).
+        robustness: the robustness score (None unless asked for and the replay passed).
+        min_robustness: the score an attempt had to reach, if any.
         files: every file written (by every attempt).
         attempt: which attempt this is (1-based).
         earlier: one line per earlier attempt that failed, saying where and why.
@@ -81,20 +103,32 @@ class PipelineResult:
     export: ExportResult | None = None
     export_error: str | None = None
     replay: ReplayReport | None = None
+    robustness: RobustnessReport | None = None
+    min_robustness: float | None = None
     files: list[Path] = field(default_factory=list)
     attempt: int = 1
     earlier: tuple[str, ...] = ()
 
     @property
     def failed_stage(self) -> str | None:
-        """Where this attempt stopped (``planning``, ``validation``, ``the FR3 replay``), or None."""
+        """Where this attempt stopped (``planning``, ``validation``, ``the FR3 replay``,
+        ``robustness``), or None."""
         if not self.twin_success:
             return "planning"
         if not self.validated:
             return "validation"
         if not self.fr3_success:
             return "the FR3 replay"
+        if not self.robust_enough:
+            return "robustness"
         return None
+
+    @property
+    def robust_enough(self) -> bool:
+        """The robustness score reached ``min_robustness`` (True when there is no such bound)."""
+        if self.min_robustness is None:
+            return True
+        return self.robustness is not None and self.robustness.rate >= self.min_robustness
 
     def outcome(self) -> str:
         """One line: what happened to this attempt."""
@@ -102,9 +136,13 @@ class PipelineResult:
         stage = self.failed_stage
         if stage is None:
             return f"attempt {self.attempt} (planner seed {seed}): succeeded on the FR3 replay"
-        why = (self.export_error if stage == "validation" and self.export_error else
-               "; ".join(self.replay.reasons[:1]) if stage == "the FR3 replay" and self.replay else
-               f"no success in {self.plan.plan.num_steps} steps")
+        if stage == "robustness" and self.robustness is not None:
+            why = (f"score {self.robustness.successes}/{self.robustness.trials} below "
+                   f"{self.min_robustness:.0%}")
+        else:
+            why = (self.export_error if stage == "validation" and self.export_error else
+                   "; ".join(self.replay.reasons[:1]) if stage == "the FR3 replay" and self.replay else
+                   f"no success in {self.plan.plan.num_steps} steps")
         return f"attempt {self.attempt} (planner seed {seed}): failed at {stage}: {why}"
 
     @property
@@ -213,8 +251,24 @@ def _attempt(
     from franka_icem.replay import replay_file
 
     report, scene = replay_file(exported.files[0], plan=plan_path)
-    return PipelineResult(plan=planned, plan_path=plan_path, export=exported, replay=report,
-                          files=files), scene
+    result = PipelineResult(plan=planned, plan_path=plan_path, export=exported, replay=report,
+                            min_robustness=config.min_robustness, files=files)
+    if config.robustness and report.passed:
+        announce("robustness")
+        result = dataclasses.replace(result, robustness=_robustness(exported.files[0], plan_path, config))
+    return result, scene
+
+
+def _robustness(trajectory: Path, plan_path: Path, config: PipelineConfig) -> RobustnessReport:
+    """The robustness score of the exported file, recorded in its manifest."""
+    from franka_icem.export.manifest import record_in_manifest
+    from franka_icem.robustness import score_file
+
+    report = score_file(trajectory, plan=plan_path, trials=config.robustness, seed=config.robustness_seed,
+                        workers=config.robustness_workers)
+    record_in_manifest(trajectory, "robustness", report.summary())
+    log.info("pipeline: robustness %d/%d", report.successes, report.trials)
+    return report
 
 
 def _artefacts(result: PipelineResult, scene: Any, config: PipelineConfig, name: str,

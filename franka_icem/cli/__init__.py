@@ -21,6 +21,7 @@ from franka_icem.cli import model as _model  # noqa: F401
 from franka_icem.cli import pipeline as _pipeline  # noqa: F401
 from franka_icem.cli import plan as _plan  # noqa: F401
 from franka_icem.cli import replay as _replay  # noqa: F401
+from franka_icem.cli import robustness as _robustness  # noqa: F401
 from franka_icem.cli import sim_robot as _sim_robot  # noqa: F401
 from franka_icem.cli import tasks as _tasks  # noqa: F401
 from franka_icem.cli import transfer as _transfer  # noqa: F401

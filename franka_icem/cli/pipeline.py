@@ -68,14 +68,32 @@ def pipeline(
         help="Plans to try for the same episode (planner seeds SEED, SEED+1, ...) until one "
              "succeeds on the FR3 replay; 1 reports the first plan as it is.",
     ),
+    robustness: int = typer.Option(
+        0, "--robustness", min=0,
+        help="Also score the trajectory that passed the FR3 replay on this many perturbed tables "
+             "(franka-icem robustness; 0 = no score). The score goes into the export manifest.",
+    ),
+    min_robustness: float | None = typer.Option(
+        None, "--min-robustness", min=0.0, max=1.0,
+        help="With --robustness: an attempt whose score (success rate, 0-1) is below this fails, "
+             "and the next attempt plans again.",
+    ),
+    robustness_workers: int = typer.Option(
+        0, "--robustness-workers", min=0,
+        help="Worker processes of the robustness trials (0 = one per core).",
+    ),
     quiet: bool = typer.Option(False, "--quiet", "-q", help="No progress bar."),
 ) -> None:
     """Plan a task in the twin, export a validated 1 kHz FR3 trajectory and replay it on the
-    7-DoF FR3 in the same scene; exit 0 only if the task succeeds on the FR3 replay."""
+    7-DoF FR3 in the same scene; exit 0 only if the task succeeds on the FR3 replay (and, with
+    --min-robustness, its robustness score reaches that)."""
     from franka_icem.pipeline import PipelineConfig, run_pipeline
 
     if fmt not in FORMATS:
         raise ConfigError(f"unknown format {fmt!r}; valid: {', '.join(FORMATS)}")
+    if min_robustness is not None and robustness == 0:
+        raise ConfigError(f"--min-robustness {min_robustness:g} needs --robustness N "
+                          "(N >= 1 trials to score)")
     request = planning_request(
         task, planner, transfer_from, reward, planner_config, settings, seed, twin, max_steps,
         samples=samples, robust_trials=robust, elites=elites, horizon=horizon, iterations=iterations,
@@ -108,7 +126,9 @@ def pipeline(
             elif name != "plan":
                 bar.update(job, description=name)
 
-        config = PipelineConfig(out_dir=out, fmt=fmt, video=video, plots=plots, attempts=attempts)
+        config = PipelineConfig(out_dir=out, fmt=fmt, video=video, plots=plots, attempts=attempts,
+                                robustness=robustness, min_robustness=min_robustness,
+                                robustness_workers=robustness_workers)
         result = run_pipeline(request, config, progress=on_progress, stage=on_stage)
 
     _print_summary(result, task, seed, attempts)
@@ -153,5 +173,13 @@ def _print_summary(result: PipelineResult, task: str, seed: int, attempts: int) 
         table.add_row("success on the FR3 replay", f"{ok(replay.passed)} (object errors {errs})")
         for reason in replay.reasons:
             table.add_row("", f"[red]-[/] {escape(reason)}")
+    if result.robustness is not None:
+        rob = result.robustness
+        lo, hi = rob.interval
+        causes = ", ".join(f"{k} {n}" for k, n in rob.failures.items())
+        bound = f"; needed {result.min_robustness:.0%}" if result.min_robustness is not None else ""
+        causes = f"; failures: {causes}" if causes else ""
+        table.add_row("robustness", f"{ok(result.robust_enough)} {rob.successes}/{rob.trials} perturbed "
+                      f"tables succeed ({lo:.0%}-{hi:.0%}){bound}{causes}")
     table.add_row("files", "\n".join(escape(str(p)) for p in result.files))
     console.print(table)

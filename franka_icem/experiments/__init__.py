@@ -44,7 +44,7 @@ from franka_icem.experiments.runner import (
     plan_run,
     run_experiment,
 )
-from franka_icem.experiments.stats import wilson_interval
+from franka_icem.stats import wilson_interval
 
 __all__ = [
     "AXIS_KEYS",

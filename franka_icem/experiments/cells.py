@@ -20,8 +20,8 @@ from typing import Any
 import numpy as np
 
 from franka_icem.experiments.results import latest_rows, read_results
-from franka_icem.experiments.stats import wilson_interval
 from franka_icem.planners import PLANNER_NAMES
+from franka_icem.stats import wilson_interval
 from franka_icem.tasks import TASK_NAMES
 
 __all__ = ["CONFIDENCE", "CellStats", "aggregate", "cells_from_rows"]

@@ -34,7 +34,7 @@ from pathlib import Path
 from typing import Any
 
 from franka_icem.experiments.cells import CellStats
-from franka_icem.experiments.stats import wilson_interval
+from franka_icem.stats import wilson_interval
 
 __all__ = ["FIGURES", "FigureSpec", "comparison_sets", "draw_figures"]
 

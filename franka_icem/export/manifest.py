@@ -3,11 +3,12 @@
 from __future__ import annotations
 
 import datetime as _dt
+import json
 from pathlib import Path
 from typing import Any
 
 from franka_icem.errors import TrajectoryFormatError
-from franka_icem.io_utils import load_json_input, sha256_file
+from franka_icem.io_utils import atomic_write_text, load_json_input, sha256_file
 from franka_icem.joint_trajectory import JointTrajectory
 from franka_icem.limits import FR3_LIMITS
 from franka_icem.timing.retime import timing_summary
@@ -17,9 +18,8 @@ from franka_icem.trajectory_io.manifest_metadata import MANIFEST_FORMAT, manifes
 from franka_icem.validation.report import ValidationReport
 from franka_icem.versions import software_versions
 
-__all__ = ["MANIFEST_FORMAT", "build_manifest", "load_manifest", "manifest_path", "robot_model_info",
-           "verify_manifest"]
-
+__all__ = ["MANIFEST_FORMAT", "build_manifest", "load_manifest", "manifest_path", "record_in_manifest",
+           "robot_model_info", "verify_manifest"]
 
 
 def robot_model_info() -> dict[str, Any]:
@@ -137,3 +137,30 @@ def verify_manifest(path: str | Path) -> list[str]:
         elif sha256_file(f) != entry["sha256"]:
             problems.append(f"{f}: sha256 differs from the manifest")
     return problems
+
+
+def record_in_manifest(trajectory_path: str | Path, key: str, value: dict[str, Any]) -> Path | None:
+    """Add a later finding (e.g. the robustness score) to the manifest of an exported file.
+
+    The manifest is rewritten atomically with ``value`` under ``key`` (replacing an earlier one)
+    and a ``recorded`` time; the exported files themselves are untouched.
+
+    Returns:
+        The manifest's path, or None when the file has no manifest or the manifest does not list
+        this file with its current sha256 (a finding about other bytes is not recorded).
+
+    Raises:
+        TrajectoryFormatError: when the manifest exists but is not a manifest.
+    """
+    trajectory_path = Path(trajectory_path)
+    path = manifest_path(trajectory_path)
+    if not path.is_file():
+        return None
+    data = load_manifest(path)
+    digest = sha256_file(trajectory_path)
+    listed = {entry.get("path"): entry.get("sha256") for entry in data.get("files", [])}
+    if listed.get(trajectory_path.name) != digest:
+        return None
+    data[key] = {**plain(value), "recorded": _dt.datetime.now(_dt.UTC).isoformat(timespec="seconds")}
+    atomic_write_text(path, json.dumps(data, indent=1) + "\n", "export manifest")
+    return path

@@ -39,6 +39,13 @@ class ReplayConfig:
     Timing:
         settle_time: [s] the arm holds its last sample this long after the trajectory (and its
             final gripper action) before the task's success test, so objects come to rest.
+        gripper_delay: [s] every hand call starts this late while the arm keeps the file's timing
+            (as a streamed libfranka or ROS 2 trajectory would; franky's blocking hand calls make
+            the arm wait instead). Its outcome is judged as late. 0 in a plain replay; the
+            robustness trials draw it (``RobustnessEnvelope.gripper_delay``).
+        tracking_delay: [s] the arm's servos receive each sample this late (rounded to whole
+            1 ms samples); the tracking checks still compare with the file's timing. 0 in a
+            plain replay.
 
     Contacts (see :mod:`franka_icem.replay.contacts`):
         allowed_contacts: (robot body, other geom or body) name pairs that are never reported;
@@ -76,6 +83,8 @@ class ReplayConfig:
     hand_force: float = 70.0
     gripper_ramp: bool = True
     settle_time: float = SETTLE_TIME
+    gripper_delay: float = 0.0
+    tracking_delay: float = 0.0
     allowed_contacts: tuple[tuple[str, str], ...] = (("fr3_link0", "table"), ("fr3_link0", "floor"))
     finger_static_contact_unsafe: bool = True
     pushing_tasks: tuple[str, ...] = PUSHING_TASKS
@@ -95,9 +104,9 @@ class ReplayConfig:
             raise ConfigError(f"ReplayConfig.feedforward must be one of {', '.join(FEEDFORWARD_MODES)}, "
                               f"got {self.feedforward!r}")
         check_positive("ReplayConfig.hand_force", self.hand_force)
-        for name in ("settle_time", "grasp_target_radius", "min_contact_force", "min_penetration",
-                     "joint_tracking_tolerance", "tcp_tracking_tolerance", "joint_limit_margin",
-                     "plan_tolerance"):
+        for name in ("settle_time", "gripper_delay", "tracking_delay", "grasp_target_radius",
+                     "min_contact_force", "min_penetration", "joint_tracking_tolerance",
+                     "tcp_tracking_tolerance", "joint_limit_margin", "plan_tolerance"):
             _nonnegative(name, getattr(self, name))
         if not (np.isfinite(self.torque_saturation) and 0.0 < self.torque_saturation <= 1.0):
             raise ConfigError(f"ReplayConfig.torque_saturation must lie in (0, 1], got "

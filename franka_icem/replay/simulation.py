@@ -7,7 +7,8 @@ holds the last sample of the segment before it). Row ``k`` is commanded during s
 ``ctrl = q_ref + (kv + damping) / kp * dq_ref`` (velocity feed-forward, so the servo does not lag;
 see docs/replay.md). At the first hold row of gripper action ``i`` the simulated Franka Hand starts
 that call (:class:`~franka_icem.replay.hand.HandModel`). After the last row the arm holds still for
-``ReplayConfig.settle_time``.
+``ReplayConfig.settle_time``. The robustness trials shift the servo command and the hand calls
+later (``ReplayConfig.tracking_delay``, ``gripper_delay``); both are 0 in a plain replay.
 
 This module only simulates and records (:class:`ReplaySimulation`); the judging is
 :mod:`franka_icem.replay.judges`.
@@ -133,9 +134,13 @@ def simulate_replay(traj: JointTrajectory, scene: FR3Scene, episode: Episode,
     segment = np.concatenate([tl.segment, np.full(n_settle, HOLD, dtype=np.int64)])
     ff = scene.velocity_feedforward if config.feedforward == "velocity" else np.zeros(7)
     ctrl_ref = q_ref + ff * dq_ref
+    lag = round(config.tracking_delay / SAMPLE_PERIOD)
+    if lag:  # the servos see row k - lag at row k
+        ctrl_ref = np.vstack([np.repeat(ctrl_ref[:1], lag, axis=0), ctrl_ref[:-lag]])
     seg_rows = tl.segment_rows()
-    action_start = {first: i for i, (first, _) in enumerate(tl.action_rows)}
-    action_end = {last: i for i, (_, last) in enumerate(tl.action_rows)}
+    late = round(config.gripper_delay / SAMPLE_PERIOD)
+    action_start = {min(first + late, n - 1): i for i, (first, _) in enumerate(tl.action_rows)}
+    action_end = {min(last + late, n - 1): i for i, (_, last) in enumerate(tl.action_rows)}
 
     nq = m.nq
     n_obj = scene.cfg.n_objects

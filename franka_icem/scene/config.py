@@ -21,6 +21,7 @@ from typing import Any, Literal
 import numpy as np
 from numpy.typing import NDArray
 
+from franka_icem.errors import ConfigError
 from franka_icem.gripper import HAND_MAX_WIDTH
 
 __all__ = [
@@ -33,6 +34,7 @@ __all__ = [
     "GripperConfig",
     "ObjectConfig",
     "PhysicsConfig",
+    "RobustnessEnvelope",
     "SamplingConfig",
     "ShelfConfig",
     "ShelfLayer",
@@ -385,6 +387,61 @@ class SamplingConfig:
 
 
 @dataclass(frozen=True)
+class RobustnessEnvelope:
+    """How far the real table may differ from this twin: the ``[robustness]`` table.
+
+    ``franka-icem robustness`` replays a trajectory on FR3 scenes drawn from this envelope; each
+    trial draws every quantity independently and uniformly within its bound (docs/replay.md,
+    "Robustness"). The defaults are what a careful lab measures with a ruler, a caliper and a
+    kitchen scale, and what it cannot measure (friction, latency) a generous guess:
+
+    Attributes:
+        object_position: [m] each object's start x and y: +- this (placed by hand on a marked
+            spot, checked with a ruler: 2 mm).
+        object_yaw: [rad] each object's start yaw: +- this (0.035 rad = 2 deg: a block squared
+            by eye against a line, 1 mm over its 50 mm edge is 1.1 deg).
+        object_size: [m] each edge (diameter, height) of each object: +- this (cut or printed
+            blocks measured with a caliper: 0.5 mm).
+        friction: relative: the sliding friction of each object and of the table is multiplied
+            by a factor in [1 - friction, 1 + friction] (nobody measures it: 0.2).
+        mass: relative: each object's mass is multiplied by a factor in [1 - mass, 1 + mass]
+            (a 100 g block weighed to 1 g; 0.05 leaves room for uneven density).
+        table_height: [m] the table top, with everything standing on it (objects, shelf, goals),
+            moves up or down by up to this (measured against the robot's mounting plate: 2 mm).
+        gripper_delay: [s] every hand call starts up to this late while the arm keeps the file's
+            timing (the Franka Hand is a separate network service; 50 ms).
+        tracking_delay: [s] the arm follows its command up to this late, in whole 1 ms samples
+            (a client that loses packets or a slower servo: 2 ms).
+    """
+
+    object_position: float = 0.002
+    object_yaw: float = 0.035
+    object_size: float = 0.0005
+    friction: float = 0.2
+    mass: float = 0.05
+    table_height: float = 0.002
+    gripper_delay: float = 0.05
+    tracking_delay: float = 0.002
+
+    def __post_init__(self) -> None:
+        for name in ("object_position", "object_yaw", "object_size", "friction", "mass", "table_height",
+                     "gripper_delay", "tracking_delay"):
+            value = getattr(self, name)
+            if not (isinstance(value, int | float) and math.isfinite(value) and value >= 0.0):
+                raise ConfigError(f"RobustnessEnvelope.{name} must be a number >= 0, got {value!r}")
+        for name in ("friction", "mass"):
+            if getattr(self, name) >= 1.0:
+                raise ConfigError(f"RobustnessEnvelope.{name} is relative and must be < 1, got "
+                                 f"{getattr(self, name)!r}")
+
+    def to_dict(self) -> dict[str, float]:
+        """JSON-ready copy."""
+        from dataclasses import asdict
+
+        return asdict(self)
+
+
+@dataclass(frozen=True)
 class TwinConfig:
     """A complete digital-twin description: table, objects, shelf, gripper, goals and physics.
 
@@ -397,6 +454,7 @@ class TwinConfig:
         sampling: separation rules of the sampler.
         physics: timing of simulation and control.
         shelf: the shelf, or ``None``.
+        robustness: how far the real table may differ (``franka-icem robustness``).
         description: free text.
         source: the file the config was read from (``None`` if built in code).
         source_sha256: hex digest of that file's bytes (for plan metadata).
@@ -410,6 +468,7 @@ class TwinConfig:
     sampling: SamplingConfig = field(default_factory=SamplingConfig)
     physics: PhysicsConfig = field(default_factory=PhysicsConfig)
     shelf: ShelfConfig | None = None
+    robustness: RobustnessEnvelope = field(default_factory=RobustnessEnvelope)
     description: str = ""
     source: Path | None = None
     source_sha256: str | None = None

@@ -28,6 +28,7 @@ from franka_icem.scene.config import (
     ObjectConfig,
     PhysicsConfig,
     Rgba,
+    RobustnessEnvelope,
     SamplingConfig,
     ShelfConfig,
     ShelfLayer,
@@ -229,6 +230,24 @@ def _read_shelf(t: TomlTable | None) -> ShelfConfig | None:
 
 
 
+def _read_robustness(t: TomlTable | None) -> RobustnessEnvelope:
+    d = RobustnessEnvelope()
+    if t is None:
+        return d
+    cfg = RobustnessEnvelope(
+        object_position=t.number("object_position", d.object_position, lo=0.0, hi=0.05, unit="m"),
+        object_yaw=t.number("object_yaw", d.object_yaw, lo=0.0, hi=math.pi, unit="rad"),
+        object_size=t.number("object_size", d.object_size, lo=0.0, hi=0.01, unit="m"),
+        friction=t.number("friction", d.friction, lo=0.0, hi=0.9),
+        mass=t.number("mass", d.mass, lo=0.0, hi=0.9),
+        table_height=t.number("table_height", d.table_height, lo=0.0, hi=0.02, unit="m"),
+        gripper_delay=t.number("gripper_delay", d.gripper_delay, lo=0.0, hi=1.0, unit="s"),
+        tracking_delay=t.number("tracking_delay", d.tracking_delay, lo=0.0, hi=0.05, unit="s"),
+    )
+    t.finish()
+    return cfg
+
+
 def read_twin_data(data: dict[str, Any], origin: str, task_names: Sequence[str],
                    goal_tasks: Collection[str]) -> TwinConfig:
     """Build a :class:`TwinConfig` from parsed TOML data and check its geometry.
@@ -264,6 +283,7 @@ def read_twin_data(data: dict[str, Any], origin: str, task_names: Sequence[str],
         sampling=_read_sampling(root.table("sampling", required=False)),
         physics=_read_physics(root.table("physics", required=False)),
         shelf=_read_shelf(root.table("shelf", required=False)),
+        robustness=_read_robustness(root.table("robustness", required=False)),
     )
     root.finish()
     check_twin(cfg, origin)
