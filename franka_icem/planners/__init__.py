@@ -11,10 +11,11 @@ from franka_icem.planners.colored_noise import colored_noise
 from franka_icem.planners.config import PlannerConfig, TransferConfig
 from franka_icem.planners.icem import ICEM
 from franka_icem.planners.icem_tl import ICEMTL
-from franka_icem.planners.mpc import MPCProgress, MPCResult, MPCSystem, run_mpc
-from franka_icem.planners.problem import RolloutProblem
+from franka_icem.planners.mpc import MPCProgress, MPCResult, MPCSystem, StepMetrics, run_mpc
+from franka_icem.planners.problem import RolloutProblem, RolloutStates, SimView
 from franka_icem.planners.random_shooting import RandomShooting
-from franka_icem.planners.rollout import BatchRollout, RolloutResult
+from franka_icem.planners.rollout import BatchRollout, Rollout, RolloutResult
+from franka_icem.planners.system import ProblemSystem
 from franka_icem.planners.transfer import (
     TransferLibrary,
     TransferRecorder,
@@ -34,10 +35,15 @@ __all__ = [
     "MPCSystem",
     "Planner",
     "PlannerConfig",
+    "ProblemSystem",
     "RandomShooting",
+    "Rollout",
     "RolloutProblem",
     "RolloutResult",
+    "RolloutStates",
+    "SimView",
     "StepInfo",
+    "StepMetrics",
     "TransferConfig",
     "TransferLibrary",
     "TransferRecorder",
@@ -62,8 +68,10 @@ def make_planner(
     seed: int | np.random.Generator | None = 0,
     library: TransferLibrary | None = None,
     episode_length: int | None = None,
+    rollout: Rollout | None = None,
 ) -> Planner:
-    """Build a planner by name.
+    """Build a planner by name (``rollout``: the component that simulates the candidates;
+    None: a :class:`BatchRollout` of ``problem``).
 
     Raises:
         ConfigError: for an unknown name, or ``icem-tl`` without a transfer library.
@@ -71,7 +79,7 @@ def make_planner(
     if name == "icem-tl":
         if library is None:
             raise ConfigError("planner 'icem-tl' needs a transfer library (--transfer-from)")
-        return ICEMTL(problem, library, config, seed, episode_length=episode_length)
+        return ICEMTL(problem, library, config, seed, episode_length=episode_length, rollout=rollout)
     if name not in _CLASSES:
         raise ConfigError(f"unknown planner {name!r}; valid: {', '.join(PLANNER_NAMES)}")
-    return _CLASSES[name](problem, config, seed)
+    return _CLASSES[name](problem, config, seed, rollout=rollout)

@@ -22,6 +22,7 @@ from __future__ import annotations
 
 import logging
 from dataclasses import dataclass
+from typing import Any
 
 import numpy as np
 from numpy.typing import NDArray
@@ -30,7 +31,7 @@ from franka_icem.errors import ConfigError, PlanningError
 from franka_icem.planners.colored_noise import colored_noise
 from franka_icem.planners.config import PlannerConfig
 from franka_icem.planners.problem import RolloutProblem
-from franka_icem.planners.rollout import BatchRollout
+from franka_icem.planners.rollout import BatchRollout, Rollout
 
 __all__ = ["ORIGIN_REUSED", "ORIGIN_SAMPLED", "ORIGIN_TRANSFERRED", "Planner", "StepInfo"]
 
@@ -44,6 +45,9 @@ ORIGIN_REUSED = 1
 """Tag of an elite shifted from the previous control step."""
 ORIGIN_TRANSFERRED = 2
 """Tag of an injected (upstream, iCEM+TL) sequence."""
+
+_KEEP: Any = object()
+"""``Planner.reset``'s default: keep the problem's episode data."""
 
 
 @dataclass(frozen=True)
@@ -80,6 +84,13 @@ class Planner:
         config: planner settings.
         seed: seed or generator for all sampling (same seed, same plan).
         extra_capacity: additional sequences a subclass injects per step.
+        rollout: the component that simulates the candidates (see
+            :class:`~franka_icem.planners.rollout.Rollout`); None: a :class:`BatchRollout` of
+            ``problem`` sized for this planner.
+
+    Raises:
+        ConfigError: robust planning on a problem without ``perturb``, or a ``rollout`` too small
+            for the population or the robust trials.
     """
 
     name = "icem"
@@ -90,6 +101,7 @@ class Planner:
         config: PlannerConfig | None = None,
         seed: int | np.random.Generator | None = 0,
         extra_capacity: int = 0,
+        rollout: Rollout | None = None,
     ) -> None:
         self.problem = problem
         self.config = self.preset(config or PlannerConfig())
@@ -103,10 +115,16 @@ class Planner:
                 f"robust_trials = {self.config.robust_trials} needs a problem that can perturb its "
                 f"start state (RolloutProblem.perturb); {problem.name!r} has none: use robust_trials = 1"
             )
-        self.rollout = BatchRollout(
-            problem, self.config.max_population(extra_capacity), threads=self.config.threads,
-            trials=self.config.robust_trials,
-        )
+        population = self.config.max_population(extra_capacity)
+        if rollout is None:
+            rollout = BatchRollout(problem, population, threads=self.config.threads,
+                                   trials=self.config.robust_trials)
+        elif rollout.max_population < population or rollout.trials < self.config.robust_trials:
+            raise ConfigError(
+                f"the rollout holds {rollout.max_population} sequences x {rollout.trials} starts; this "
+                f"planner needs {population} x {self.config.robust_trials}"
+            )
+        self.rollout: Rollout = rollout
         self.step_index = 0
         self.last: StepInfo | None = None
         self.reset()
@@ -128,8 +146,16 @@ class Planner:
         """(mean, std), each (h, d), at the start of an episode."""
         return self.default_distribution()
 
-    def reset(self) -> None:
-        """Start a new episode: initial distribution, no elites."""
+    def reset(self, episode: Any = _KEEP) -> None:
+        """Start a new episode: initial distribution, no elites.
+
+        Args:
+            episode: the new episode's data (goals; :attr:`RolloutProblem.episode`), given to the
+                problem's callbacks from now on; left out: keep the current one.
+        """
+        if episode is not _KEEP:
+            self.problem = self.problem.with_episode(episode)
+            self.rollout.set_episode(episode)
         self.mean, self.std = self.initial_distribution()
         self._elites: Array | None = None
         self.step_index = 0

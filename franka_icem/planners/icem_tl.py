@@ -23,6 +23,7 @@ from franka_icem.errors import ConfigError
 from franka_icem.planners.base import ORIGIN_REUSED, ORIGIN_SAMPLED, ORIGIN_TRANSFERRED, Array, Planner
 from franka_icem.planners.config import PlannerConfig
 from franka_icem.planners.problem import RolloutProblem
+from franka_icem.planners.rollout import Rollout
 from franka_icem.planners.transfer import TransferLibrary, fit_horizon
 
 __all__ = ["ICEMTL"]
@@ -37,6 +38,7 @@ class ICEMTL(Planner):
         config: planner settings (``config.transfer`` holds the TL options).
         seed: seed or generator.
         episode_length: downstream episode length (needed by the ``phase`` alignment).
+        rollout: the component that simulates the candidates (None: a ``BatchRollout``).
     """
 
     name = "icem-tl"
@@ -48,6 +50,7 @@ class ICEMTL(Planner):
         config: PlannerConfig | None = None,
         seed: int | np.random.Generator | None = 0,
         episode_length: int | None = None,
+        rollout: Rollout | None = None,
     ) -> None:
         if library.elites.shape[-1] != problem.action_dim:
             raise ConfigError(
@@ -59,7 +62,7 @@ class ICEMTL(Planner):
         cfg = config or PlannerConfig(elites=20)
         if cfg.transfer.alignment == "phase" and not episode_length:
             raise ConfigError("transfer alignment 'phase' needs episode_length")
-        super().__init__(problem, cfg, seed, extra_capacity=cfg.transfer.num_transferred)
+        super().__init__(problem, cfg, seed, extra_capacity=cfg.transfer.num_transferred, rollout=rollout)
 
     def initial_distribution(self) -> tuple[Array, Array]:
         mean, std = self.default_distribution()

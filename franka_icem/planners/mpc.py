@@ -1,11 +1,12 @@
-"""Model-predictive control: run a planner on a system until success or the episode limit."""
+"""Model-predictive control: run a planner on a system until success (optionally) or the episode
+limit, recording per-step reward, success and a task-defined distance."""
 
 from __future__ import annotations
 
 import logging
 import time
 from collections.abc import Callable
-from dataclasses import dataclass
+from dataclasses import dataclass, field
 from typing import Protocol
 
 import numpy as np
@@ -14,15 +15,32 @@ from numpy.typing import NDArray
 from franka_icem.planners.base import Planner, StepInfo
 from franka_icem.planners.transfer import TransferRecorder
 
-__all__ = ["MPCProgress", "MPCResult", "MPCSystem", "run_mpc"]
+__all__ = ["MPCProgress", "MPCResult", "MPCSystem", "StepMetrics", "run_mpc"]
 
 log = logging.getLogger(__name__)
 
 Array = NDArray[np.float64]
 
 
+@dataclass(frozen=True)
+class StepMetrics:
+    """What a system reports about its current state after a step (for :class:`MPCResult`).
+
+    Attributes:
+        reward: the task's reward of the step just executed (NaN: not given).
+        distance: the task-defined distance to success, e.g. [m] object to goal (NaN: not given).
+    """
+
+    reward: float = float("nan")
+    distance: float = float("nan")
+
+
 class MPCSystem(Protocol):
-    """The "real" system the planner controls (for franka-icem: the twin's own MjData)."""
+    """The "real" system the planner controls (for franka-icem: the twin's own MjData).
+
+    A system may also have ``metrics() -> StepMetrics`` (called after every step); ``run_mpc``
+    records its reward and distance per step (NaN for a system without it).
+    """
 
     def get_state(self) -> Array:
         """(nstate,) mjSTATE_INTEGRATION vector."""
@@ -63,6 +81,12 @@ class MPCResult:
         physics_steps: physics steps the planner simulated.
         rollouts: sequences the planner simulated.
         best_returns: (T,) best return seen at each step.
+        step_rewards: (T,) the system's reward of each executed step (NaN where not reported).
+        step_success: (T,) bool, whether the success test held after each step.
+        step_distances: (T,) the system's task-defined distance after each step (NaN where not
+            reported).
+        first_success_step: 1-based step after which the success test first held (0: it held
+            at the start), None if it never did.
     """
 
     actions: Array
@@ -73,6 +97,15 @@ class MPCResult:
     physics_steps: int
     rollouts: int
     best_returns: Array
+    step_rewards: Array = field(default_factory=lambda: np.zeros(0))
+    step_success: NDArray[np.bool_] = field(default_factory=lambda: np.zeros(0, dtype=bool))
+    step_distances: Array = field(default_factory=lambda: np.zeros(0))
+    first_success_step: int | None = None
+
+    @property
+    def success_rate_over_steps(self) -> float:
+        """Fraction of the executed steps after which the success test held (0 for no steps)."""
+        return float(self.step_success.mean()) if self.step_success.size else 0.0
 
 
 def run_mpc(
@@ -94,7 +127,9 @@ def run_mpc(
         max_steps: episode limit [control steps].
         progress: called after every step.
         recorder: if given, records each step's elites and distribution (transfer libraries).
-        stop_on_success: stop once the success test holds (see ``settle_steps``).
+        stop_on_success: stop once the success test holds (see ``settle_steps``); False: run
+            all ``max_steps`` steps (a benchmark that scores success at the episode's end, as
+            gym's Fetch tasks do), the success history is in :attr:`MPCResult.step_success`.
         on_step: called with (step, StepInfo) after every step.
         settle_steps: with ``stop_on_success``, keep planning until the success test has held
             for this many further consecutive steps (0: stop at the first success). A plan that ends
@@ -106,14 +141,17 @@ def run_mpc(
             something while the objects settle).
 
     Returns:
-        The executed actions and statistics.
+        The executed actions, statistics and per-step history.
     """
     actions: list[Array] = []
     best: list[float] = []
+    history: list[tuple[float, bool, float]] = []
+    metrics = getattr(system, "metrics", None)
     physics = rollouts = 0
     planning_time = 0.0
     start = time.perf_counter()
     success = system.is_success()
+    first_success: int | None = 0 if success else None
     held = 1 if success else 0
     hold = list(hold_while_settling)
     frozen: Array | None = None
@@ -137,6 +175,10 @@ def run_mpc(
         if recorder is not None:
             recorder.record(info.elites, info.elite_returns, info.mean, info.std)
         success = system.is_success()
+        m = metrics() if metrics is not None else StepMetrics()
+        history.append((float(m.reward), bool(success), float(m.distance)))
+        if success and first_success is None:
+            first_success = t + 1
         held = held + 1 if success else 0
         if not success:
             frozen = None
@@ -167,4 +209,8 @@ def run_mpc(
         physics_steps=physics,
         rollouts=rollouts,
         best_returns=np.asarray(best, dtype=np.float64),
+        step_rewards=np.asarray([h[0] for h in history], dtype=np.float64),
+        step_success=np.asarray([h[1] for h in history], dtype=bool),
+        step_distances=np.asarray([h[2] for h in history], dtype=np.float64),
+        first_success_step=first_success,
     )
