@@ -199,12 +199,19 @@ def run_mpc(
                     success=success,
                 )
             )
+    return _result(planner, actions, success, time.perf_counter() - start, planning_time, physics,
+                   rollouts, best, history, first_success)
+
+
+def _result(planner: Planner, actions: list[Array], success: bool, wall: float, planning_time: float,
+            physics: int, rollouts: int, best: list[float], history: list[tuple[float, bool, float]],
+            first_success: int | None) -> MPCResult:
     d = planner.problem.action_dim
     return MPCResult(
         actions=np.asarray(actions, dtype=np.float64).reshape(-1, d),
         success=bool(success),
         steps=len(actions),
-        wall_time=time.perf_counter() - start,
+        wall_time=wall,
         planning_time=planning_time,
         physics_steps=physics,
         rollouts=rollouts,
