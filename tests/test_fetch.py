@@ -110,3 +110,32 @@ def test_plan_fetch_runs_a_few_steps_and_records_history() -> None:
     assert res.success == bool(res.step_success[-1])
     with pytest.raises(ConfigError, match="unknown Fetch task"):
         FetchPlanConfig(task="fetch_reach")
+
+
+def test_experiment_cli_runs_a_fetch_task(tmp_path) -> None:  # type: ignore[no-untyped-def]
+    import csv
+
+    from typer.testing import CliRunner
+
+    from franka_icem.cli import app
+    from franka_icem.experiments import load_experiment
+
+    spec = tmp_path / "fetch.toml"
+    spec.write_text('name = "fetch_smoke"\nseeds = 0\ntask = ["fetch_push", "fetch_slide"]\n'
+                    'planner = "icem"\nsamples = 12\nelites = 4\nhorizon = 5\niterations = 2\n'
+                    'max_steps = 2\n')
+    episodes = load_experiment(spec).episodes()
+    assert [e.task for e in episodes] == ["fetch_push", "fetch_slide"]
+    assert all(e.is_fetch and e.max_steps == 2 and "twin" in e.inputs_sha256 for e in episodes)
+    out = tmp_path / "fetch.csv"
+    res = CliRunner().invoke(app, ["experiment", str(spec), "-o", str(out), "--workers", "1",
+                                   "--threads", "1"])
+    assert res.exit_code == 0, res.output
+    rows = list(csv.DictReader(out.open()))
+    assert [(r["task"], r["status"], r["steps"]) for r in rows] == [
+        ("fetch_push", "ok", "2"), ("fetch_slide", "ok", "2")]
+    assert all(float(r["final_error_max_m"]) > 0.05 for r in rows)  # 2 steps do not solve them
+    bad = tmp_path / "bad.toml"
+    bad.write_text('name = "b"\nmode = "pipeline"\ntask = "fetch_push"\n')
+    with pytest.raises(ConfigError, match="mode 'plan' only"):
+        load_experiment(bad).episodes()

@@ -38,6 +38,9 @@ def build(
     from franka_icem.plan_task import TASK_DEFAULTS, TaskPlanConfig, plan_task
     from franka_icem.planners import save_transfer_library
 
+    if task.startswith("fetch_"):
+        _build_fetch(task, seed, planner, reward, elites, max_steps, output, allow_failure)
+        return
     check_task_name(task)
     config = TASK_DEFAULTS[task].config.replace(elites=elites)
     request = TaskPlanConfig(task=task, planner=planner, reward=reward, config=config, seed=seed,
@@ -56,6 +59,27 @@ def build(
         f"library of {result.library.num_steps} steps x {result.library.elites.shape[1]} elites "
         f"({'solved' if result.plan.success else 'NOT solved'}) written to {escape(str(path))}"
     )
+
+
+def _build_fetch(task: str, seed: int, planner: str, reward: str | None, elites: int,
+                 max_steps: int | None, output: Path | None, allow_failure: bool) -> None:
+    """``transfer build`` for a Fetch task (``fetch_push``: the upstream of iCEM+TL on Slide)."""
+    from franka_icem.fetch import FetchPlanConfig, plan_fetch
+    from franka_icem.planners import PlannerConfig, save_transfer_library
+
+    request = FetchPlanConfig(task=task, planner=planner, reward=reward or "dense",
+                              config=PlannerConfig(elites=elites), seed=seed, max_steps=max_steps or 50,
+                              stop_on_success=True, record_transfer=True)
+    with console.status(f"solving {task} (seed {seed}) with {planner} ..."):
+        result = plan_fetch(request)
+    if not result.success and not allow_failure:
+        raise ConfigError(f"the upstream {task} run (seed {seed}) did not succeed in "
+                          f"{len(result.actions)} steps; try another --seed or pass --allow-failure")
+    assert result.library is not None
+    path = output or trajectories_dir() / "transfer" / f"{task}.npz"
+    save_transfer_library(result.library, path)
+    console.print(f"library of {result.library.num_steps} steps x {result.library.elites.shape[1]} elites "
+                  f"({'solved' if result.success else 'NOT solved'}) written to {escape(str(path))}")
 
 
 @app.command("transfer-score")

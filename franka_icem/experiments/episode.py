@@ -99,6 +99,21 @@ def _plan_fields(plan: Any, first_success: int | None) -> dict[str, Any]:
     }
 
 
+def _fetch_fields(result: Any) -> dict[str, Any]:
+    """The outcome columns of a :class:`~franka_icem.fetch.FetchPlanResult` (gym's success after
+    the last step; ``first_success_step`` the first step the test held)."""
+    return {
+        "success": bool(result.success),
+        "steps": int(result.actions.shape[0]),
+        "first_success_step": result.first_success_step if result.first_success_step is not None else "",
+        "final_error_max_m": float(result.final_distance),
+        "final_errors_m": json.dumps([float(result.final_distance)]),
+        "planning_time_s": float(result.planning_time),
+        "physics_steps": int(result.physics_steps),
+        "rollouts": int(result.rollouts),
+    }
+
+
 def _pipeline_fields(result: Any) -> dict[str, Any]:
     """The FR3 columns of a PipelineResult (empty where a stage did not run)."""
     out: dict[str, Any] = {
@@ -168,6 +183,11 @@ def run_episode(spec: EpisodeSpec, artifacts_dir: str | Path | None = None) -> d
             row.update(_plan_fields(result.plan.plan, first_success[0] if first_success else None))
             row.update(_pipeline_fields(result))
             row["artifacts"] = str(out)
+        elif spec.is_fetch:
+            from franka_icem.fetch import plan_fetch
+
+            fetched = plan_fetch(spec.fetch_request(), progress=on_progress)
+            row.update(_fetch_fields(fetched))
         else:
             from franka_icem.plan_task import plan_task
 

@@ -45,6 +45,7 @@ from pathlib import Path
 from typing import Any
 
 from franka_icem.errors import ConfigError
+from franka_icem.fetch import FETCH_TASK_NAMES, FetchPlanConfig, fetch_assets_dir, get_fetch_task
 from franka_icem.io_utils import load_toml_input, sha256_file
 from franka_icem.paths import scenes_dir
 from franka_icem.plan_task import TASK_DEFAULTS, TaskPlanConfig
@@ -168,6 +169,17 @@ class EpisodeSpec:
         return {"experiment": self.experiment, "label": self.label, **self.identity(),
                 "twin": self.twin, "threads": self.config.threads}
 
+    @property
+    def is_fetch(self) -> bool:
+        """Whether this is a Fetch benchmark episode (``franka_icem.fetch``), not a twin task."""
+        return self.task in FETCH_TASK_NAMES
+
+    def fetch_request(self) -> FetchPlanConfig:
+        """The :class:`~franka_icem.fetch.FetchPlanConfig` that runs this (Fetch) episode."""
+        return FetchPlanConfig(task=self.task, planner=self.planner, reward=self.reward,
+                               config=self.config, seed=self.seed, max_steps=self.max_steps,
+                               transfer_from=self.transfer_from)
+
     def request(self) -> TaskPlanConfig:
         """The :class:`~franka_icem.plan_task.TaskPlanConfig` that runs this episode."""
         return TaskPlanConfig(
@@ -247,7 +259,7 @@ def _check_table(table: Mapping[str, Any], where: str) -> None:
     for key, value in table.items():
         if key in AXIS_KEYS and key != "task" and isinstance(value, dict):
             for task, per_task in value.items():
-                check_task_name(task, f"{where}: {key} names ")
+                _check_any_task(task, f"{where}: {key} names ")
                 _axis_values(key, per_task, f"{where}: {key}.{task}")
         elif key in AXIS_KEYS:
             _axis_values(key, value, where)
@@ -257,6 +269,12 @@ def _check_table(table: Mapping[str, Any], where: str) -> None:
             raise ConfigError(f"{where}: {key} must be a string, got {value!r}")
         elif key == "settings" and not isinstance(value, dict):
             raise ConfigError(f"{where}: settings must be a table of planner settings, got {value!r}")
+
+
+def _check_any_task(task: str, prefix: str) -> None:
+    """A twin task or a Fetch task (``fetch_push``, ...)."""
+    if task not in FETCH_TASK_NAMES:
+        check_task_name(task, prefix)
 
 
 def _merge_settings(base: Mapping[str, Any], cell: Mapping[str, Any]) -> dict[str, Any]:
@@ -364,7 +382,8 @@ class ExperimentSpec:
 
     def _expand_cell(self, merged: dict[str, Any], where: str) -> list[EpisodeSpec]:
         if "task" not in merged:
-            raise ConfigError(f"{where}: no task given; set task = ... (valid: {', '.join(TASK_NAMES)})")
+            raise ConfigError(f"{where}: no task given; set task = ... (valid: "
+                              f"{', '.join((*TASK_NAMES, *FETCH_TASK_NAMES))})")
         seeds = parse_seeds(merged.get("seeds", 0))
         episodes = []
         for task in _axis_values("task", merged["task"], where):
@@ -390,6 +409,8 @@ class ExperimentSpec:
         """One episode: the planning request of ``values`` (one value per axis) on top of the
         cell's ``merged`` keys, the hashes of its input files, and its label."""
         task = values["task"]
+        if task in FETCH_TASK_NAMES:
+            return self._resolve_fetch(values, merged, seed, where)
         req = _episode_request(values, merged, seed, where)
         assert req.planner is not None and req.reward is not None and req.config is not None
         inputs: dict[str, str] = {}
@@ -414,6 +435,41 @@ class ExperimentSpec:
             reward=req.reward, transfer_from=req.transfer_from, seed=seed, max_steps=steps,
             settle_steps=req.settle_steps, twin=twin, config=req.config.replace(threads=0),
             rest_time=req.rest_time, inputs_sha256=inputs,
+        )
+
+    def _resolve_fetch(self, values: dict[str, Any], merged: dict[str, Any], seed: int,
+                       where: str) -> EpisodeSpec:
+        """A Fetch episode (plan mode only; gym's 50 steps, scored after the last one)."""
+        task = values["task"]
+        if self.mode != "plan":
+            raise ConfigError(f"{where}: Fetch tasks run in mode 'plan' only, not {self.mode!r}")
+        planner = values.get("planner", "icem")
+        try:
+            config = planner_config_from_dict(merged.get("settings", {}), PlannerConfig(), where="settings")
+            given = {k: values[k] for k in _PLANNER_AXES if k in values}
+            if given:
+                config = config.replace(**given)
+            transfer = values.get("transfer_from") if planner == "icem-tl" else None
+            req = FetchPlanConfig(task=task, planner=planner, reward=values.get("reward", "dense"),
+                                  config=config, seed=seed,
+                                  max_steps=values.get("max_steps", get_fetch_task(task).max_episode_steps),
+                                  transfer_from=transfer)
+            inputs = {"twin": _sha256(fetch_assets_dir() / get_fetch_task(task).xml)}
+            if transfer is not None:
+                inputs["transfer"] = _sha256(resolve_transfer_library(transfer))
+        except ConfigError as exc:
+            raise ConfigError(f"{where}: {exc}") from exc
+        fields = {
+            "task": task, "planner": planner, "reward": req.reward, "transfer_from": transfer,
+            "samples": config.samples, "elites": config.elites, "iterations": config.iterations,
+            "horizon": config.horizon, "max_steps": req.max_steps, "settle_steps": 0,
+            "planner_name": planner_display_name(planner),
+        }
+        return EpisodeSpec(
+            experiment=self.name, label=_episode_label(merged.get("label"), fields, where),
+            mode=self.mode, task=task, planner=planner, reward=req.reward, transfer_from=transfer,
+            seed=seed, max_steps=req.max_steps, settle_steps=0, twin=None,
+            config=config.replace(threads=0), rest_time=0.0, inputs_sha256=inputs,
         )
 
     def _twin_file(self, twin: str | None, task: str, where: str) -> tuple[str | None, Path]:
