@@ -126,7 +126,7 @@ def test_experiment_cli_runs_a_fetch_task(tmp_path) -> None:  # type: ignore[no-
                     'max_steps = 2\n')
     episodes = load_experiment(spec).episodes()
     assert [e.task for e in episodes] == ["fetch_push", "fetch_slide"]
-    assert all(e.is_fetch and e.max_steps == 2 and "twin" in e.inputs_sha256 for e in episodes)
+    assert all(e.is_fetch and e.max_steps == 2 and "model:robot.xml" in e.inputs_sha256 for e in episodes)
     out = tmp_path / "fetch.csv"
     res = CliRunner().invoke(app, ["experiment", str(spec), "-o", str(out), "--workers", "1",
                                    "--threads", "1"])

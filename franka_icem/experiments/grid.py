@@ -454,7 +454,9 @@ class ExperimentSpec:
                                   config=config, seed=seed,
                                   max_steps=values.get("max_steps", get_fetch_task(task).max_episode_steps),
                                   transfer_from=transfer)
-            inputs = {"twin": _sha256(fetch_assets_dir() / get_fetch_task(task).xml)}
+            assets = fetch_assets_dir()
+            inputs = {f"model:{name}": _sha256(assets / name)
+                      for name in (get_fetch_task(task).xml, "robot.xml", "shared.xml")}
             if transfer is not None:
                 inputs["transfer"] = _sha256(resolve_transfer_library(transfer))
         except ConfigError as exc:

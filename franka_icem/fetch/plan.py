@@ -17,6 +17,7 @@ import numpy as np
 from numpy.typing import NDArray
 
 from franka_icem.errors import ConfigError
+from franka_icem.fetch.assets import gymnasium_robotics_version
 from franka_icem.fetch.env import FETCH_REWARDS, FetchEnv, FetchEpisode
 from franka_icem.fetch.tasks import FetchTaskSpec, get_fetch_task
 from franka_icem.planners import (
@@ -158,7 +159,9 @@ def plan_fetch(req: FetchPlanConfig, progress: Callable[[MPCProgress], None] | N
     success = env.is_success()
     meta: dict[str, Any] = {"task": req.task, "planner": req.planner, "reward": req.reward,
                             "seed": req.seed, "planner_config": req.config.to_dict(),
-                            "episode": episode.to_dict(), "software": software_versions()}
+                            "episode": episode.to_dict(),
+                            "software": {**software_versions(),
+                                         "gymnasium-robotics": gymnasium_robotics_version()}}
     library = None
     if recorder is not None and len(recorder):
         library = recorder.library(req.task, workspace, success, meta)
