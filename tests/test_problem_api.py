@@ -191,3 +191,11 @@ def test_problem_checks_its_callbacks_and_names() -> None:
                              state_reward=ex.reward)
         BatchRollout(bad, 1, threads=1).evaluate(_start_state(bad), np.zeros((1, 1, 3)))
     assert problem.needs_positions
+
+
+def test_state_fields_are_the_batch_rows_fields() -> None:
+    import mujoco.batch
+
+    from franka_icem.planners.rollout import STATE_FIELDS
+
+    assert set(STATE_FIELDS) == set(mujoco.batch._STATE_FIELDS)

@@ -81,6 +81,11 @@ class Rollout(Protocol):
         ...
 
 
+STATE_FIELDS = ("time", "qpos", "qvel", "act", "history", "qacc_warmstart", "ctrl", "qfrc_applied",
+                "xfrc_applied", "eq_active", "mocap_pos", "mocap_quat", "userdata", "plugin_state", "plastic")
+"""The MjData fields of a batch's mjSTATE_INTEGRATION rows (``SimView.state`` names)."""
+
+
 class _BatchView:
     """:class:`~franka_icem.planners.problem.SimView` over simulations 0..n-1 of a batch."""
 
@@ -97,8 +102,8 @@ class _BatchView:
         return self._r.problem.episode
 
     def state(self, name: str) -> Array:
-        if name not in mujoco.batch._STATE_FIELDS:
-            raise PlanningError(f"{name!r} is no state field; valid: {', '.join(mujoco.batch._STATE_FIELDS)}")
+        if name not in STATE_FIELDS:
+            raise PlanningError(f"{name!r} is no state field; valid: {', '.join(STATE_FIELDS)}")
         return self._r.batch.bind(name)[: self._n]
 
     @property
