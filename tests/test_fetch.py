@@ -139,3 +139,25 @@ def test_experiment_cli_runs_a_fetch_task(tmp_path) -> None:  # type: ignore[no-
     bad.write_text('name = "b"\nmode = "pipeline"\ntask = "fetch_push"\n')
     with pytest.raises(ConfigError, match="mode 'plan' only"):
         load_experiment(bad).episodes()
+
+
+def test_transfer_build_records_a_fetch_library(tmp_path) -> None:  # type: ignore[no-untyped-def]
+    from typer.testing import CliRunner
+
+    from franka_icem.cli import app
+    from franka_icem.fetch import fetch_workspace
+    from franka_icem.planners import load_transfer_library
+    from franka_icem.planners.transfer import workspace_hash
+
+    out = tmp_path / "push.npz"
+    args = ["transfer", "build", "--task", "fetch_push", "--elites", "4", "--max-steps", "1", "-o", str(out)]
+    res = CliRunner().invoke(app, args)
+    assert res.exit_code == 2 and "did not succeed" in res.output
+    res = CliRunner().invoke(app, [*args, "--allow-failure"])
+    assert res.exit_code == 0, res.output
+    lib = load_transfer_library(out)
+    assert lib.num_steps == 1 and lib.elites.shape[1:] == (4, 30, 4)
+    assert lib.workspace_id == workspace_hash(fetch_workspace(FETCH_TASKS["fetch_slide"]))
+    assert lib.workspace_id != workspace_hash(fetch_workspace(FETCH_TASKS["fetch_pick_and_place"]))
+    res = CliRunner().invoke(app, ["transfer", "build", "--task", "fetch_reach"])
+    assert res.exit_code == 2 and "fetch_push" in res.output
