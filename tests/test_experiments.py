@@ -2,6 +2,7 @@
 
 from __future__ import annotations
 
+import importlib.util
 import json
 import math
 import os
@@ -186,6 +187,8 @@ def test_shipped_definitions_expand_with_bounded_episodes() -> None:
                 "ablation_elites": 60, "shelf2_transfer": 20, "pipeline_all_tasks": 80,
                 "robust_planning_stack": 10, "fetch_benchmark": 100}
     found = {p.stem: p for p in DEFINITIONS.glob("*.toml")}
+    if importlib.util.find_spec("gymnasium_robotics") is None:  # the fetch extra is not installed
+        del expected["fetch_benchmark"], found["fetch_benchmark"]
     assert set(found) == set(expected)
     for name, path in found.items():
         spec = load_experiment(path)
