@@ -89,17 +89,14 @@ def test_batched_rollout_steps_like_the_env(task: str) -> None:
     problem = env.problem("dense")
     actions = np.random.default_rng(0).uniform(-1, 1, (2, 10, 4))
     res = BatchRollout(problem, 2, threads=1).evaluate(env.get_state(), actions)
-    for i in range(2):
-        env.reset(3)
+    for i in range(2):  # exact: positions are taken when gym takes them (after mj_forward on
+        env.reset(3)    # Push and Slide, as mj_step left them on Pick&Place)
         for t in range(10):
             env.step(actions[i, t])
-            if FETCH_TASKS[task].block_gripper:  # Push, Slide: gym runs mj_forward every step: exact
-                np.testing.assert_array_equal(res.qpos[i, t], env.data.qpos)
-                np.testing.assert_array_equal(res.site_pos["object0"][i, t], env.achieved_goal())
-            else:  # Pick&Place: the mocap is placed from the pose 2 ms later than gym's
-                np.testing.assert_allclose(res.site_pos["robot0:grip"][i, t], env.grip_pos(), atol=5e-3)
-        assert res.rewards[i, -1] == pytest.approx(-env.distance(), abs=0 if FETCH_TASKS[task].block_gripper
-                                                   else 5e-3)
+            np.testing.assert_array_equal(res.qpos[i, t], env.data.qpos)
+            np.testing.assert_array_equal(res.site_pos["object0"][i, t], env.achieved_goal())
+            np.testing.assert_array_equal(res.site_pos["robot0:grip"][i, t], env.grip_pos())
+        assert res.rewards[i, -1] == -env.distance()
 
 
 def test_plan_fetch_runs_a_few_steps_and_records_history() -> None:

@@ -190,7 +190,28 @@ def test_problem_checks_its_callbacks_and_names() -> None:
         bad = RolloutProblem(model, None, None, *box, apply_action=lambda sim, a: sim.state("xpos"),
                              state_reward=ex.reward)
         BatchRollout(bad, 1, threads=1).evaluate(_start_state(bad), np.zeros((1, 1, 3)))
+    with pytest.raises(ConfigError, match="unknown positions 'later'; valid: current, last_substep"):
+        RolloutProblem(model, None, None, *box, apply_action=ex.apply_action, state_reward=ex.reward,
+                       positions="later")
     assert problem.needs_positions
+
+
+def test_last_substep_positions_are_what_mj_step_leaves() -> None:
+    problem = ex.make_problem(GOAL)
+    lagged = RolloutProblem(problem.model, None, None, problem.action_low, problem.action_high,
+                            apply_action=ex.apply_action, state_reward=ex.reward, sites=("tip",),
+                            bodies=("hand",), episode=GOAL, positions="last_substep")
+    actions = np.random.default_rng(1).uniform(-1, 1, (1, 3, 3))
+    res = BatchRollout(lagged, 1, threads=1).evaluate(_start_state(lagged), actions)
+    model, data = lagged.model, mujoco.MjData(lagged.model)
+    mujoco.mj_forward(model, data)
+    hand = model.body("hand").id
+    for t in range(3):
+        data.mocap_pos[0] = data.xpos[hand] + ex.STEP * actions[0, t]
+        data.mocap_quat[0] = (1.0, 0.0, 0.0, 0.0)
+        mujoco.mj_step(model, data, nstep=20)
+        np.testing.assert_array_equal(res.qpos[0, t], data.qpos)
+        np.testing.assert_array_equal(res.site_pos["tip"][0, t], data.site_xpos[model.site("tip").id])
 
 
 def test_state_fields_are_the_batch_rows_fields() -> None:

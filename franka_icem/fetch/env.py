@@ -212,10 +212,11 @@ class FetchEnv:
         """The planning problem of the current episode (goal as ``problem.episode``).
 
         The candidates run gym's step on ``mujoco.batch``: the mocap target and orientation per
-        simulation, the fingers' controls, the blocked fingers reset after the physics. One
-        difference from gym: the gripper link's pose the mocap is placed from is the one at the
-        step's start state (gym's Pick&Place reads it from MuJoCo's last substep, 2 ms earlier;
-        Push and Slide run ``mj_forward`` after every step, so there it is the same).
+        simulation, the fingers' controls, the blocked fingers reset after the physics. Positions
+        are taken when gym takes them: Push and Slide run ``mj_forward`` after every step
+        (``positions = "current"``), Pick&Place reads what ``mj_step`` left, computed in its last
+        substep (``"last_substep"``). A rollout's first step starts from positions at its start
+        state (gym's Pick&Place, mid-episode, from its last substep's: the one difference).
 
         Raises:
             ConfigError: before :meth:`reset`, or for an unknown reward kind.
@@ -233,6 +234,7 @@ class FetchEnv:
             after_step=self._release_fingers if self.spec.block_gripper else None,
             state_reward=_REWARDS[reward](self.spec.distance_threshold),
             sites=(GRIP_SITE, OBJECT_SITE), bodies=(GRIPPER_BODY,), episode=episode,
+            positions="current" if self.spec.block_gripper else "last_substep",
         )
 
     def _apply_action(self, sim: SimView, action: Array) -> None:

@@ -21,6 +21,7 @@ from numpy.typing import NDArray
 from franka_icem.errors import ConfigError
 
 __all__ = [
+    "POSITION_TIMES",
     "ActionToCtrl",
     "ApplyActionFn",
     "PerturbFn",
@@ -115,7 +116,8 @@ step starts from (``sim.qpos``, ``sim.site_pos(...)``, ...). Replaces ``action_t
 
 StepHookFn = Callable[[SimView], None]
 """``(sim) -> None``: run after the physics of every control step (e.g. reset the fingers of a
-blocked gripper); it may write any state field. Site and body positions are recomputed after it."""
+blocked gripper); it may write any state field. The positions it reads are MuJoCo's last
+substep's; with ``positions = "current"`` they are recomputed after it."""
 
 
 @dataclass(frozen=True)
@@ -142,6 +144,9 @@ class RolloutStates:
 StateRewardFn = Callable[[RolloutStates], Array]
 """``(states) -> reward (n, h)``: the reward of each control step from :class:`RolloutStates`
 (site and body positions, the episode's goals). Replaces ``reward``."""
+
+POSITION_TIMES = ("current", "last_substep")
+"""Valid :attr:`RolloutProblem.positions`."""
 
 PerturbFn = Callable[[Array, np.random.Generator], Array]
 """``(states (k, nstate), rng) -> states (k, nstate)``: k plausible variations of the
@@ -173,6 +178,12 @@ class RolloutProblem:
         sites: (keyword) names of the sites whose positions the callbacks and the reward get,
             computed once per control step inside the batch.
         bodies: (keyword) names of the bodies whose positions and orientations they get.
+        positions: (keyword) when those positions are taken: ``"current"`` (default) at the
+            state after each control step (and after ``after_step``): one kinematics pass per
+            step and simulation; ``"last_substep"`` as MuJoCo leaves them after ``mj_step``,
+            computed in the last substep from the state before it (free; what code that reads
+            ``MjData.site_xpos`` after ``mj_step`` sees, e.g. gym's Fetch Pick&Place). A
+            rollout's first step starts from positions computed at its start state either way.
         episode: (keyword) per-episode data (goals, ...), given to every callback as
             ``sim.episode`` / ``states.episode``; :meth:`with_episode` and
             ``Planner.reset(episode=...)`` swap it without rebuilding anything.
@@ -195,6 +206,7 @@ class RolloutProblem:
     state_reward: StateRewardFn | None = field(default=None, kw_only=True)
     sites: tuple[str, ...] = field(default=(), kw_only=True)
     bodies: tuple[str, ...] = field(default=(), kw_only=True)
+    positions: str = field(default="current", kw_only=True)
     episode: Any = field(default=None, kw_only=True)
     _state_size: int = field(init=False, repr=False, default=0)
     _site_ids: tuple[int, ...] = field(init=False, repr=False, default=())
@@ -220,6 +232,8 @@ class RolloutProblem:
         if (self.reward is None) == (self.state_reward is None):
             raise ConfigError("give exactly one of reward (qpos, qvel, actions) and state_reward "
                               "(RolloutStates, with sites, bodies and the episode)")
+        if self.positions not in POSITION_TIMES:
+            raise ConfigError(f"unknown positions {self.positions!r}; valid: {', '.join(POSITION_TIMES)}")
         object.__setattr__(self, "action_low", low)
         object.__setattr__(self, "action_high", high)
         object.__setattr__(self, "sites", tuple(self.sites))

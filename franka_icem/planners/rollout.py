@@ -324,14 +324,15 @@ class BatchRollout:
         else:
             assert problem.action_to_ctrl is not None
             self._ctrl[:n] = problem.action_to_ctrl(self._qpos[:n], self._qvel[:n], self._ctrl[:n], action)
-        positions = mujoco.mjtStage.mjSTAGE_POS if problem.needs_positions else mujoco.mjtStage.mjSTAGE_NONE
+        current = problem.needs_positions and problem.positions == "current"
         if problem.after_step is None:
-            self.batch.step(self._ids[n], nstep=problem.substeps, stage=positions)
+            stage = mujoco.mjtStage.mjSTAGE_POS if current else mujoco.mjtStage.mjSTAGE_NONE
+            self.batch.step(self._ids[n], nstep=problem.substeps, stage=stage)
             return
         self.batch.step(self._ids[n], nstep=problem.substeps)
         problem.after_step(view)
-        if problem.needs_positions:
-            self.batch.forward(self._ids[n], stage=positions)
+        if current:
+            self.batch.forward(self._ids[n], stage=mujoco.mjtStage.mjSTAGE_POS)
 
     def _simulate(self, states: Array, actions: Array) -> RolloutResult:
         """Simulate sequence i from ``states[i]`` (or the one state, broadcast)."""
