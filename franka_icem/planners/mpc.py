@@ -102,11 +102,6 @@ class MPCResult:
     step_distances: Array = field(default_factory=lambda: np.zeros(0))
     first_success_step: int | None = None
 
-    @property
-    def success_rate_over_steps(self) -> float:
-        """Fraction of the executed steps after which the success test held (0 for no steps)."""
-        return float(self.step_success.mean()) if self.step_success.size else 0.0
-
 
 def run_mpc(
     system: MPCSystem,
