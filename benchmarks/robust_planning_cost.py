@@ -34,7 +34,7 @@ def one(task: str, k: int, steps: int, seed: int, threads: int) -> tuple[float, 
     stamps: list[float] = []
     result = plan_task(req, progress=lambda p: stamps.append(p.elapsed))
     per_step = [b - a for a, b in itertools.pairwise(stamps)]
-    return statistics.median(per_step), result.physics_steps / max(1, result.plan.num_steps)
+    return statistics.median(per_step), result.plan.metadata["physics_steps"] / max(1, result.plan.num_steps)
 
 
 def main() -> None:
