@@ -277,3 +277,22 @@ def test_a_score_is_recorded_only_for_the_bytes_the_manifest_lists(tmp_path: Pat
     csv.write_text(csv.read_text() + "\n")  # edited after the export: not the listed bytes
     assert record_in_manifest(csv, "robustness", {"score": 1.0}) is None
     assert manifest_path(csv).read_text() == before
+
+
+def test_the_envelope_is_not_part_of_the_scene_a_plan_was_made_in(tmp_path: Path) -> None:
+    """A plan recorded before the [robustness] table existed (or with another envelope) still
+    replays in its twin file, and a recorded twin keeps its envelope."""
+    from franka_icem.replay import twin_for_plan
+    from franka_icem.replay.sources import twin_from_record
+
+    plan, _ = good()
+    twin = rc.twin()
+    record = json.loads(json.dumps(dataclasses.asdict(twin), default=str))
+    old = dict(record)
+    old.pop("robustness")
+    old_plan = dataclasses.replace(plan, metadata={**plan.metadata, "twin": old})
+    _, path, notes = twin_for_plan(old_plan)
+    assert path == twin.source and not any("differs" in n for n in notes), notes
+    record["robustness"]["gripper_delay"] = 0.2
+    assert twin_from_record(record).robustness.gripper_delay == 0.2
+    assert twin_from_record(old).robustness == RobustnessEnvelope()

@@ -131,6 +131,9 @@ def replay(
         raise ConfigError(f"{exc} (option --settle-time)") from exc
     report, scene = replay_file(trajectory, plan=plan, twin=twin, fmt=fmt, config=cfg)
     data = report.to_dict()
+    robustness = _recorded_robustness(trajectory)
+    if robustness is not None:
+        data["robustness"] = robustness
     if video is not None and video_cfg is not None:
         from franka_icem.replay.video import render_replay_video
 
@@ -147,12 +150,39 @@ def replay(
         typer.echo(json.dumps(data, indent=1))
     else:
         _print_report(report)
+        if robustness is not None:
+            lo, hi = robustness.get("wilson95", [float("nan")] * 2)
+            console.print(f"  robustness (franka-icem robustness, recorded in the manifest "
+                          f"{escape(str(robustness.get('recorded', '')))}): {robustness.get('successes')}/"
+                          f"{robustness.get('trials')} perturbed tables succeed ({lo:.0%}-{hi:.0%}), seed "
+                          f"{robustness.get('seed')}")
         if video is not None:
             console.print(f"video: {escape(str(data['video']))}")
         if plots is not None:
             console.print(f"plots: {escape(str(plots))} ({len(data['plots'])} files)")
     if not report.passed:
         raise typer.Exit(code=1)
+
+
+def _recorded_robustness(trajectory: Path) -> dict | None:
+    """The robustness score recorded in the file's export manifest, if any (and still valid:
+    ``record_in_manifest`` wrote it for the bytes the manifest lists)."""
+    from franka_icem.errors import TrajectoryFormatError
+    from franka_icem.export.manifest import load_manifest, manifest_path
+    from franka_icem.io_utils import sha256_file
+
+    path = manifest_path(trajectory)
+    if not path.is_file():
+        return None
+    try:
+        data = load_manifest(path)
+    except TrajectoryFormatError:
+        return None
+    rob = data.get("robustness")
+    listed = {e.get("path"): e.get("sha256") for e in data.get("files", [])}
+    if not isinstance(rob, dict) or listed.get(Path(trajectory).name) != sha256_file(trajectory):
+        return None
+    return rob
 
 
 @app.command("show-plan")

@@ -39,6 +39,9 @@ PLAN_SUFFIX = ".plan.json"
 _TRAJECTORY_TAGS = (".libfranka.csv", ".ros2.yaml", ".ros2.yml", ".trajectory.json", ".csv", ".json", ".yaml")
 _DEFAULT_MARK = "(default)"
 _VOLATILE_TWIN_FIELDS = ("source", "source_sha256")
+_UNPLANNED_TWIN_FIELDS = ("robustness",)
+"""Twin fields the planner never reads (the robustness envelope): a plan recorded before such a
+field existed, or with another value of it, was still made in the same scene."""
 
 
 @dataclass(frozen=True)
@@ -148,8 +151,9 @@ def _twin_dict(cfg: TwinConfig) -> dict[str, Any]:
 def _twin_differences(cfg: TwinConfig, recorded: Any) -> list[str]:
     if not isinstance(recorded, dict):
         return []
-    rec = {k: v for k, v in recorded.items() if k not in _VOLATILE_TWIN_FIELDS}
-    now = _twin_dict(cfg)
+    skip = (*_VOLATILE_TWIN_FIELDS, *_UNPLANNED_TWIN_FIELDS)
+    rec = {k: v for k, v in recorded.items() if k not in skip}
+    now = {k: v for k, v in _twin_dict(cfg).items() if k not in skip}
     return sorted(k for k in set(now) | set(rec) if now.get(k) != rec.get(k))
 
 
@@ -168,6 +172,7 @@ def twin_from_record(data: dict[str, Any]) -> TwinConfig:
     Raises:
         ConfigError: when the record is not a twin description or fails the twin's checks.
     """
+    from franka_icem.scene.config import RobustnessEnvelope
     from franka_icem.tasks import get_task
     from franka_icem.twin.config import (
         GoalConfig,
@@ -197,9 +202,10 @@ def twin_from_record(data: dict[str, Any]) -> TwinConfig:
             shelf=None if shelf is None else ShelfConfig(
                 layers=tuple(ShelfLayer(**layer) for layer in shelf["layers"]),
                 **{k: v for k, v in shelf.items() if k != "layers"}),
+            robustness=RobustnessEnvelope(**d.get("robustness", {})),
             description=str(d.get("description", "")),
         )
-    except (KeyError, TypeError, ValueError) as exc:
+    except (KeyError, TypeError, ValueError, ConfigError) as exc:
         raise ConfigError(f"the plan's recorded twin is not a twin description: {exc}") from exc
     check_twin(cfg, origin="the plan's recorded twin")
     get_task(cfg.task).check_config(cfg, origin="the plan's recorded twin")
