@@ -296,3 +296,40 @@ def test_the_envelope_is_not_part_of_the_scene_a_plan_was_made_in(tmp_path: Path
     record["robustness"]["gripper_delay"] = 0.2
     assert twin_from_record(record).robustness.gripper_delay == 0.2
     assert twin_from_record(old).robustness == RobustnessEnvelope()
+
+
+def test_pipeline_scores_records_and_plans_again_below_min_robustness(
+        tmp_path: Path, monkeypatch: pytest.MonkeyPatch) -> None:
+    """``pipeline --robustness N --min-robustness R``: the passing trajectory is scored and the
+    score recorded in its manifest; an attempt below R fails at "robustness" and the next one
+    plans again. The first attempt's score is made 0 here (a reach trajectory is robust)."""
+    import franka_icem.robustness as robustness
+    from franka_icem.pipeline import PipelineConfig, run_pipeline
+    from franka_icem.plan_task import TaskPlanConfig
+
+    real = robustness.score_file
+    calls: list[Path] = []
+
+    def first_fails(path, **kwargs):  # type: ignore[no-untyped-def]
+        report = real(path, **kwargs)
+        calls.append(Path(path))
+        if len(calls) == 1:
+            failed = tuple(dataclasses.replace(r, passed=False, kinds=("off_goal",)) for r in report.results)
+            report = dataclasses.replace(report, results=failed)
+        return report
+
+    monkeypatch.setattr(robustness, "score_file", first_fails)
+    result = run_pipeline(TaskPlanConfig(task="reach", seed=1), PipelineConfig(
+        out_dir=tmp_path, video=False, plots=False, attempts=2, robustness=2, min_robustness=0.9,
+        robustness_workers=1))
+    assert [p.name for p in calls] == ["reach_seed1.csv", "reach_seed1_try2.csv"]
+    assert result.attempt == 2 and result.passed and result.failed_stage is None
+    assert "failed at robustness: score 0/2 below 90%" in result.earlier[0]
+    assert result.robustness is not None and result.robustness.rate == 1.0
+    assert load_manifest(manifest_path(tmp_path / "reach_seed1_try2.csv"))["robustness"]["score"] == 1.0
+    assert load_manifest(manifest_path(tmp_path / "reach_seed1.csv"))["robustness"]["score"] == 0.0  # kept
+    with pytest.raises(ConfigError, match="min_robustness needs robustness trials"):
+        PipelineConfig(out_dir=tmp_path, min_robustness=0.5)
+    runner = CliRunner()
+    res = runner.invoke(app, ["pipeline", "--task", "reach", "--min-robustness", "0.5", "-o", str(tmp_path)])
+    assert res.exit_code == 2 and "--robustness N" in res.output
