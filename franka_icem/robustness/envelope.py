@@ -115,8 +115,11 @@ def perturb_scene(twin: TwinConfig, episode: Episode, p: Perturbation) -> tuple[
     goals; object starts shift in x, y and turn about z. The goals' x, y stay: they are where the
     user wants the objects.
     """
+    def resized(size: tuple[float, float, float], delta: Array) -> tuple[float, float, float]:
+        return (float(size[0] + delta[0]), float(size[1] + delta[1]), float(size[2] + delta[2]))
+
     objects = tuple(
-        dataclasses.replace(obj, size=tuple(float(v) for v in np.asarray(obj.size) + p.object_size[i]),
+        dataclasses.replace(obj, size=resized(obj.size, p.object_size[i]),
                             mass=float(obj.mass * p.object_mass[i]),
                             friction=float(obj.friction * p.object_friction[i]))
         for i, obj in enumerate(twin.objects))
