@@ -144,6 +144,30 @@ def test_episode_id_is_the_configuration(tmp_path: Path) -> None:
     assert before.episode_id != after.episode_id
 
 
+def test_reference_options_in_experiment_files() -> None:
+    """``[settings]`` takes the reference's options and the ``reference`` preset (on top of the
+    task's defaults); at their defaults the new options leave an episode's id as it was."""
+    one = {"name": "r", "task": "slide", "seeds": 0}
+    plain = experiment_from_dict(one).episodes()[0]
+    ref = experiment_from_dict({**one, "settings": {"preset": "reference"}}).episodes()[0]
+    assert ref.config == plain.config.with_preset("reference")
+    assert ref.config.robust_trials == plain.config.robust_trials == 4  # the task's default stays
+    assert ref.episode_id != plain.episode_id
+    explicit = experiment_from_dict({**one, "settings": {
+        "noise_normalisation": "unit", "fraction_elites_kept": 1.0,
+        "transfer": {"elite_split_mode": "counts"}}}).episodes()[0]
+    assert explicit.episode_id == plain.episode_id
+    assert set(plain.identity()["planner_config"]) == {
+        "samples", "elites", "iterations", "horizon", "momentum", "init_std", "noise_beta",
+        "population_decay", "fraction_elites_reused", "keep_elites", "shift_elites", "use_mean_actions",
+        "shift_mean", "reset_std", "execute_best", "robust_trials", "robust_score", "robust_quantile",
+        "transfer"}  # the keys episode ids hashed before issue 17
+    assert set(plain.identity()["planner_config"]["transfer"]) == {
+        "num_transferred", "elite_split", "init_distribution", "alignment", "std_floor"}
+    with pytest.raises(ConfigError, match=r"'settings\.preset' = 'fast' is invalid; valid choices: refer"):
+        experiment_from_dict({**one, "settings": {"preset": "fast"}}).episodes()
+
+
 def test_duplicates_are_kept_once_and_label_conflicts_fail() -> None:
     eps = experiment_from_dict({"name": "d", "task": "push", "planner": ["icem", "icem-tl"],
                                 "transfer_from": ["push", "pick_and_place"]}).episodes()

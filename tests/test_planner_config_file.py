@@ -64,3 +64,50 @@ def test_set_items() -> None:
     with pytest.raises(ConfigError, match=r"--set: unknown field 'planner\.transfer\.sideways'; valid fields "
                                           r"of 'planner\.transfer': alignment"):
         parse_planner_settings(["transfer.sideways=1"], PlannerConfig())
+
+
+# --- the reference's options and the reference preset (issue 17) -----------------------------------
+def test_reference_options_from_a_file(tmp_path: Path) -> None:
+    path = tmp_path / "p.toml"
+    path.write_text("[planner]\nfraction_elites_kept = 0.3\nnoise_normalisation = 'colorednoise_v2'\n"
+                    "[planner.transfer]\nelite_split_mode = 'scaled'\n")
+    cfg = load_planner_config(path)
+    assert (cfg.fraction_elites_kept, cfg.noise_normalisation) == (0.3, "colorednoise_v2")
+    assert cfg.transfer.elite_split_mode == "scaled"
+
+
+def test_reference_preset_then_the_tables_keys(tmp_path: Path) -> None:
+    path = tmp_path / "p.toml"
+    path.write_text("[planner]\nelites = 20\nfraction_elites_kept = 0.5\npreset = 'reference'\n")
+    base = PlannerConfig(robust_trials=4)
+    cfg = load_planner_config(path, base)
+    assert cfg == base.with_preset("reference").replace(elites=20, fraction_elites_kept=0.5)
+    assert cfg.noise_normalisation == "colorednoise_v1" and cfg.transfer.elite_split_mode == "scaled"
+    assert cfg.robust_trials == 4  # a preset changes only its own fields
+    ref = parse_planner_settings(["preset=reference"], PlannerConfig())
+    assert (ref.fraction_elites_kept, ref.noise_normalisation, ref.transfer.elite_split_mode) == (
+        0.3, "colorednoise_v1", "scaled")
+
+
+def test_defaults_keep_todays_behaviour() -> None:
+    cfg = PlannerConfig()
+    assert (cfg.fraction_elites_kept, cfg.noise_normalisation, cfg.transfer.elite_split_mode) == (
+        1.0, "unit", "counts")
+
+
+@pytest.mark.parametrize(
+    ("items", "match"),
+    [
+        (["noise_normalisation=pink"], "field 'planner.noise_normalisation' = 'pink' is invalid; valid "
+                                       "choices: unit, colorednoise_v1, colorednoise_v2"),
+        (["fraction_elites_kept=1.5"], "fraction_elites_kept must be a number in"),
+        (["fraction_elites_kept=all"], "'planner.fraction_elites_kept' = 'all' is invalid; expected a num"),
+        (["transfer.elite_split_mode=auto"], "field 'planner.transfer.elite_split_mode' = 'auto' is invalid; "
+                                             "valid choices: counts, scaled"),
+        (["preset=fast"], "field 'planner.preset' = 'fast' is invalid; valid choices: reference"),
+        (["transfer.elite_split=[0, 0, 0]", "transfer.elite_split_mode=scaled"], "share > 0"),
+    ],
+)
+def test_bad_reference_options_are_rejected(items: list[str], match: str) -> None:
+    with pytest.raises(ConfigError, match=match):
+        parse_planner_settings(items, PlannerConfig())

@@ -340,3 +340,135 @@ def test_robust_worlds_start_perturbed_and_follow_the_executed_actions(model) ->
     np.testing.assert_allclose(worlds[:, 1] - system.data.qpos[0], shifts, atol=1e-9)
     np.testing.assert_allclose(worlds[:, 2:4], np.repeat(system.data.qpos[None, 1:3], 2, axis=0), atol=1e-9)
     assert not np.allclose(system.data.qpos[:3], start[1:4])  # the system did move
+
+
+# --- the reference's choices as options (issue 17) ------------------------------------------------
+class _Recording(ICEM):
+    """iCEM that records every selection pool (returns, origins) and what it selected."""
+
+    def reset(self, *args, **kwargs) -> None:
+        super().reset(*args, **kwargs)
+        self.pools: list[tuple[np.ndarray, np.ndarray, np.ndarray]] = []
+
+    def select_elites(self, returns, origins):
+        idx = super().select_elites(returns, origins)
+        self.pools.append((returns.copy(), origins.copy(), idx.copy()))
+        return idx
+
+
+@pytest.mark.parametrize(("elites", "fraction"), [(10, 0.3), (20, 0.3), (7, 0.3), (10, 0.0), (10, 1.0)])
+def test_kept_fraction_of_elites_reenters_without_resimulation(model, elites: int, fraction: float) -> None:
+    """Iteration i > 0 adds exactly the best int(K * fraction_elites_kept) elites of iteration
+    i - 1 to its fresh samples, with their returns, and simulates only the fresh samples."""
+    cfg = PlannerConfig(samples=2 * elites, elites=elites, iterations=3, horizon=5, shift_elites=False,
+                        use_mean_actions=False, population_decay=1.0, fraction_elites_kept=fraction)
+    planner = _Recording(make_problem(model), cfg, seed=1)
+    evaluated: list[int] = []
+    original = planner.rollout.evaluate
+
+    def spy(state, actions, *robust):
+        evaluated.append(actions.shape[0])
+        return original(state, actions, *robust)
+
+    planner.rollout.evaluate = spy  # type: ignore[method-assign]
+    planner.plan(ToySystem(model).get_state())
+    kept = int(elites * fraction)
+    assert evaluated == [2 * elites] * 3  # the kept elites are not simulated again
+    assert [p[0].size for p in planner.pools] == [2 * elites] + [2 * elites + kept] * 2
+    for (prev_returns, _, prev_idx), (returns, _, _) in zip(planner.pools, planner.pools[1:], strict=False):
+        best_prev = prev_returns[prev_idx][:kept]  # the previous elites, best first
+        np.testing.assert_array_equal(returns[2 * elites:], best_prev)
+    assert planner.last.rollouts == 3 * 2 * elites
+
+
+def test_reference_preset_keeps_thirty_percent_and_default_keeps_all(model) -> None:
+    ref = PlannerConfig(elites=10).with_preset("reference")
+    assert ICEM(make_problem(model), ref, seed=0).kept_elite_count(10) == 3
+    assert ICEM(make_problem(model), PlannerConfig(elites=10), seed=0).kept_elite_count(10) == 10
+    with pytest.raises(ConfigError, match="unknown planner preset 'fast'; valid: reference"):
+        PlannerConfig().with_preset("fast")
+
+
+@pytest.mark.parametrize(("changes", "match"), [
+    ({"fraction_elites_kept": 1.5}, "fraction_elites_kept must be a number in"),
+    ({"fraction_elites_kept": -0.1}, "fraction_elites_kept"),
+    ({"noise_normalisation": "pink"}, "noise_normalisation must be one of 'unit', 'colorednoise_v1'"),
+])
+def test_bad_reference_options_are_rejected(changes: dict, match: str) -> None:
+    with pytest.raises(ConfigError, match=match):
+        PlannerConfig(**changes)
+
+
+def test_bad_elite_split_mode_is_rejected() -> None:
+    with pytest.raises(ConfigError, match="elite_split_mode must be 'counts' or 'scaled'"):
+        TransferConfig(elite_split_mode="auto")  # type: ignore[arg-type]
+    with pytest.raises(ConfigError, match="needs an elite_split with a share > 0"):
+        TransferConfig(elite_split=(0, 0, 0), elite_split_mode="scaled")
+
+
+@pytest.mark.parametrize(("normalisation", "variance"), [("unit", 1.0), ("colorednoise_v1", 1.2084),
+                                                         ("colorednoise_v2", 1.4168)])
+def test_planner_samples_with_the_configured_noise_scale(model, normalisation: str, variance: float) -> None:
+    cfg = PlannerConfig(samples=40, elites=10, horizon=30, init_std=0.02, noise_normalisation=normalisation)
+    planner = ICEM(make_problem(model), cfg, seed=0)
+    noise = (planner.sample(4000) - planner.mean) / planner.std  # no clipping at this std
+    assert noise.var() == pytest.approx(variance, rel=0.03)
+
+
+@pytest.mark.parametrize(("elites", "scaled"), [(10, (3, 5, 2)), (20, (6, 10, 4)), (40, (12, 20, 8))])
+def test_scaled_elite_split(elites: int, scaled: tuple[int, int, int]) -> None:
+    assert TransferConfig(elite_split_mode="scaled").quotas(elites) == scaled
+    assert TransferConfig().quotas(elites) == (6, 10, 4)  # counts: as given, cut at K by the selection
+
+
+def test_scaled_split_keeps_a_fresh_sample_unless_asked_for_none() -> None:
+    split = TransferConfig(elite_split_mode="scaled")
+    for k in range(1, 61):
+        quotas = split.quotas(k)
+        assert quotas is not None and sum(quotas) == k and quotas[2] >= 1
+    assert split.quotas(1) == (0, 0, 1) and split.quotas(3) == (1, 1, 1)
+    none = TransferConfig(elite_split=(6, 14, 0), elite_split_mode="scaled")  # zero fresh, asked for
+    assert none.quotas(10) == (3, 7, 0) and none.quotas(40) == (12, 28, 0)
+    assert TransferConfig(elite_split=None, elite_split_mode="scaled").quotas(10) is None
+
+
+@pytest.mark.parametrize(("mode", "expected"), [("counts", (3, 7, 0)), ("scaled", (3, 5, 2))])
+def test_elite_selection_at_k10(mode: str, expected: tuple[int, int, int]) -> None:
+    """K = 10, the slide default: 3 shifted elites (int(10 * 0.3)), 10 transferred sequences that
+    all beat the 20 fresh samples. Counts cut the paper's (6, 10, 4) to 3 + 7 + 0; scaled quotas
+    give 3 + 5 + 2."""
+    origins = np.array([ORIGIN_SAMPLED] * 20 + [ORIGIN_REUSED] * 3 + [ORIGIN_TRANSFERRED] * 10)
+    returns = np.concatenate([np.linspace(0, 1, 20), [5.0, 4.0, 3.0], np.linspace(10, 20, 10)])
+    planner = object.__new__(ICEMTL)
+    planner.config = PlannerConfig(samples=20, elites=10, transfer=TransferConfig(elite_split_mode=mode))
+    sel = planner.select_elites(returns, origins)
+    tags = (ORIGIN_REUSED, ORIGIN_TRANSFERRED, ORIGIN_SAMPLED)
+    counts = tuple(int(np.sum(origins[sel] == tag)) for tag in tags)
+    assert counts == expected
+    assert np.all(np.diff(returns[sel]) <= 0)  # sorted best first
+
+
+def test_icem_tl_at_k10_keeps_fresh_samples_with_a_scaled_split(model, tmp_path) -> None:
+    lib = _library(model, tmp_path)
+    picked: dict[str, list[np.ndarray]] = {}
+    for mode in ("counts", "scaled"):
+        cfg = PlannerConfig(samples=20, elites=10, horizon=10,
+                            transfer=TransferConfig(num_transferred=10, elite_split_mode=mode))
+        planner = ICEMTL(make_problem(model), lib, cfg, seed=0)
+        chosen: list[np.ndarray] = []
+        select = planner.select_elites
+
+        def spy(returns, origins, select=select, chosen=chosen):
+            idx = select(returns, origins)
+            chosen.append(origins[idx])
+            return idx
+
+        planner.select_elites = spy  # type: ignore[method-assign]
+        system = ToySystem(model)
+        for _ in range(3):
+            action = planner.plan(system.get_state())
+            system.step(action)
+        picked[mode] = chosen
+    # iteration 0 of the first step has no shifted elites: counts give 10 transferred, 0 fresh
+    assert int(np.sum(picked["counts"][0] == ORIGIN_SAMPLED)) == 0
+    assert all(int(np.sum(o == ORIGIN_SAMPLED)) >= 2 for o in picked["scaled"])

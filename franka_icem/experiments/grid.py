@@ -137,9 +137,12 @@ class EpisodeSpec:
     inputs_sha256: Mapping[str, str] = field(default_factory=dict)
 
     def identity(self) -> dict[str, Any]:
-        """Everything that determines the episode's outcome (what :attr:`episode_id` hashes)."""
-        config = self.config.to_dict()
-        config.pop("threads", None)
+        """Everything that determines the episode's outcome (what :attr:`episode_id` hashes).
+
+        The planner settings are :meth:`PlannerConfig.identity`: without the thread count, and
+        without options added later where they hold the value every earlier episode ran with,
+        so an episode planned before they existed keeps its id."""
+        config = self.config.identity()
         return {
             "mode": self.mode, "task": self.task, "planner": self.planner, "reward": self.reward,
             "transfer_from": self.transfer_from, "seed": self.seed, "max_steps": self.max_steps,

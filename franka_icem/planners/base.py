@@ -9,7 +9,7 @@ Control flow per step (iCEM, Pinneri et al. 2020; see docs/planners.md):
         i == 0: + shifted elites of the previous step (fraction_elites_reused of K)
                 + injected sequences (iCEM+TL: upstream elites)
         simulate all of them from the current state in one batched call
-        i > 0: + the kept elites of iteration i - 1 (not re-simulated)
+        i > 0: + the kept elites of iteration i - 1 (fraction_elites_kept of K, not re-simulated)
         elites = best K by return (or by quotas, iCEM+TL)
         mean, std = (1 - alpha) * elite stats + alpha * (mean, std)
     execute the first action of the best sequence seen in this step
@@ -166,7 +166,8 @@ class Planner:
     def sample(self, n: int) -> Array:
         """(n, h, d) fresh candidates from the current distribution, clipped to the box."""
         h, d = self.config.horizon, self.problem.action_dim
-        noise = colored_noise(self.config.noise_beta, (n, d, h), self.rng).transpose(0, 2, 1)
+        noise = colored_noise(self.config.noise_beta, (n, d, h), self.rng,
+                              self.config.noise_normalisation).transpose(0, 2, 1)
         return np.clip(self.mean + self.std * noise, self.low, self.high)
 
     # --- hooks for subclasses -----------------------------------------------------------------
@@ -223,9 +224,10 @@ class Planner:
                 raise PlanningError("the reward returned NaN or inf for some candidates")
             if i > 0 and cfg.keep_elites and elite_actions is not None:
                 assert elite_returns is not None and elite_origins is not None
-                actions = np.concatenate([actions, elite_actions])
-                returns = np.concatenate([returns, elite_returns])
-                origin = np.concatenate([origin, elite_origins])
+                kept = self.kept_elite_count(elite_actions.shape[0])
+                actions = np.concatenate([actions, elite_actions[:kept]])
+                returns = np.concatenate([returns, elite_returns[:kept]])
+                origin = np.concatenate([origin, elite_origins[:kept]])
             idx = self.select_elites(returns, origin)
             elite_actions, elite_returns, elite_origins = actions[idx], returns[idx], origin[idx]
             top = int(np.argmax(returns))
@@ -253,6 +255,15 @@ class Planner:
         if cfg.robust_trials > 1:
             self._pending = action.copy()
         return action
+
+    def kept_elite_count(self, elites: int) -> int:
+        """How many of an iteration's ``elites`` (sorted best first) the next iteration keeps:
+        all of them at ``fraction_elites_kept = 1`` (the default), else the best
+        ``int(K * fraction_elites_kept)`` (the reference: ``int(K * 0.3)``)."""
+        fraction = self.config.fraction_elites_kept
+        if fraction >= 1.0:
+            return elites
+        return min(elites, int(self.config.elites * fraction))
 
     def robust_starts(self, state: Array) -> Array | None:
         """(k, nstate) the start states of robust planning: ``state`` itself, then the

@@ -17,6 +17,10 @@ The file may hold a ``[planner]`` table with :class:`PlannerConfig` fields and a
 It is read with the strict reader :class:`~franka_icem.toml_reader.TomlTable`: unknown keys and
 wrong types are errors naming the key (``planner.transfer.alignment``), the value and what is
 valid; ranges are :class:`PlannerConfig`'s own checks.
+
+``preset = "reference"`` in a ``[planner]`` table (``--set preset=reference``, an experiment's
+``[settings]``) applies :meth:`PlannerConfig.with_preset` first; the table's other keys are set
+on top of it, wherever they stand.
 """
 
 from __future__ import annotations
@@ -28,7 +32,7 @@ from typing import Any
 
 from franka_icem.errors import ConfigError
 from franka_icem.io_utils import load_toml_input
-from franka_icem.planners.config import PlannerConfig, TransferConfig
+from franka_icem.planners.config import PLANNER_PRESETS, PlannerConfig, TransferConfig
 from franka_icem.toml_reader import TomlTable
 
 __all__ = [
@@ -56,6 +60,8 @@ def planner_config_from_dict(data: dict[str, Any], base: PlannerConfig | None = 
 
 
 def _read_planner(table: TomlTable, base: PlannerConfig) -> PlannerConfig:
+    if table.has("preset"):
+        base = base.with_preset(table.string("preset", choices=tuple(PLANNER_PRESETS)))
     changes = table.fields_of(PlannerConfig, skip=("transfer",))
     transfer = table.table("transfer", required=False)
     if transfer is not None:
@@ -83,9 +89,9 @@ def load_planner_config(path: str | Path, base: PlannerConfig | None = None) -> 
 def parse_planner_settings(items: list[str], base: PlannerConfig) -> PlannerConfig:
     """Apply ``KEY=VALUE`` settings (the CLI's ``--set``) on top of ``base``.
 
-    Keys are :class:`PlannerConfig` fields, or ``transfer.FIELD`` for :class:`TransferConfig`;
-    values are TOML literals (``0.3``, ``true``, ``[6, 10, 4]``), bare words are strings
-    (``transfer.alignment=stop``).
+    Keys are :class:`PlannerConfig` fields, ``transfer.FIELD`` for :class:`TransferConfig`, or
+    ``preset`` (applied first: ``preset=reference``); values are TOML literals (``0.3``,
+    ``true``, ``[6, 10, 4]``), bare words are strings (``transfer.alignment=stop``).
 
     Raises:
         ConfigError: for a malformed item, an unknown key or a bad value.

@@ -7,7 +7,9 @@ iCEM):
    step instead of the box centre.
 2. At every step the best upstream elite sequences of the aligned upstream step are evaluated
    with the downstream reward and compete for the elite set, with quotas
-   (shifted, transferred, sampled) = (6, 10, 4) by default.
+   (shifted, transferred, sampled) = (6, 10, 4) by default: counts cut at K
+   (``elite_split_mode = "counts"``, K = 10 keeps no fresh sample) or scaled to K
+   (``"scaled"``, at least one fresh sample unless the sampled share is 0).
 
 Alignment in time (not stated in the paper) is an option: ``stop`` (default) transfers upstream
 step t while the upstream episode lasts and nothing after; ``clamp`` keeps transferring the last
@@ -15,6 +17,8 @@ upstream step's elites; ``phase`` matches the same fraction of the episode.
 """
 
 from __future__ import annotations
+
+import logging
 
 import numpy as np
 from numpy.typing import NDArray
@@ -27,6 +31,8 @@ from franka_icem.planners.rollout import Rollout
 from franka_icem.planners.transfer import TransferLibrary, fit_horizon
 
 __all__ = ["ICEMTL"]
+
+log = logging.getLogger(__name__)
 
 
 class ICEMTL(Planner):
@@ -63,6 +69,19 @@ class ICEMTL(Planner):
         if cfg.transfer.alignment == "phase" and not episode_length:
             raise ConfigError("transfer alignment 'phase' needs episode_length")
         super().__init__(problem, cfg, seed, extra_capacity=cfg.transfer.num_transferred, rollout=rollout)
+        self._note_cut_split()
+
+    def _note_cut_split(self) -> None:
+        """Log when ``"counts"`` quotas leave no elite place to a fresh sample at this K."""
+        cfg = self.config
+        split = cfg.transfer.quotas(cfg.elites)
+        if split is None or cfg.transfer.elite_split_mode != "counts" or split[2] == 0:
+            return
+        shifted = int(cfg.elites * cfg.fraction_elites_reused) if cfg.shift_elites else 0
+        if min(split[0], shifted) + min(split[1], cfg.transfer.num_transferred) >= cfg.elites:
+            log.info("elite_split %s at K = %d leaves no elite place to a fresh sample while "
+                     "upstream elites are transferred (transfer.elite_split_mode = 'scaled' "
+                     "scales it to K)", split, cfg.elites)
 
     def initial_distribution(self) -> tuple[Array, Array]:
         mean, std = self.default_distribution()
@@ -85,8 +104,8 @@ class ICEMTL(Planner):
         return fit_horizon(seqs, self.config.horizon)
 
     def select_elites(self, returns: Array, origins: NDArray[np.int8]) -> NDArray[np.intp]:
-        split = self.config.transfer.elite_split
         k = min(self.config.elites, returns.size)
+        split = self.config.transfer.quotas(k)
         if split is None:
             return super().select_elites(returns, origins)
         order = np.argsort(-returns, kind="stable")
