@@ -40,7 +40,8 @@ PlannerConfigOption = Annotated[Path | None, typer.Option(
 SetOption = Annotated[list[str] | None, typer.Option(
     "--set",
     help="Any planner setting as KEY=VALUE, repeatable: e.g. fraction_elites_reused=0.3, "
-         "keep_elites=false, transfer.elite_split=[6,10,4], transfer.alignment=clamp.")]
+         "keep_elites=false, transfer.elite_split=[6,10,4], transfer.alignment=clamp; "
+         "preset=reference sets the iCEM reference's choices (docs/planners.md).")]
 MaxStepsOption = Annotated[int | None, typer.Option(
     "--max-steps", help="Episode limit [control steps] (default: the task's; stack and shelf1 250, "
     "stack3 and shelf2 400).")]

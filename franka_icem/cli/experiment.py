@@ -59,7 +59,8 @@ def experiment(
         "--seeds", help="Seeds: '0-9', '0-4,7' or '3' (default: the file's, else 0).")] = None,
     settings: Annotated[list[str] | None, typer.Option(
         "--set", help="Planner setting KEY=VALUE for every episode, repeatable: e.g. noise_beta=2.5, "
-                      "transfer.alignment=clamp.")] = None,
+                      "transfer.alignment=clamp; preset=reference for the iCEM reference's "
+                      "choices (docs/planners.md).")] = None,
     label: Annotated[str | None, typer.Option(
         "--label", help="Label of every cell; may use {task}, {planner}, {planner_name}, {reward}, "
                         "{transfer_from}, {samples}, {elites}, {horizon}, {iterations}, "
