@@ -2,6 +2,7 @@
 
 from __future__ import annotations
 
+import dataclasses
 from pathlib import Path
 
 import pytest
@@ -111,3 +112,15 @@ def test_defaults_keep_todays_behaviour() -> None:
 def test_bad_reference_options_are_rejected(items: list[str], match: str) -> None:
     with pytest.raises(ConfigError, match=match):
         parse_planner_settings(items, PlannerConfig())
+
+
+def test_cli_request_takes_the_preset_on_top_of_the_task_defaults() -> None:
+    from franka_icem.cli._planner_options import planning_request
+    from franka_icem.plan_task import TASK_DEFAULTS
+
+    req = planning_request("slide", settings=["preset=reference", "transfer.elite_split=[6, 14, 0]"],
+                           samples=60)
+    assert req.config == TASK_DEFAULTS["slide"].config.with_preset("reference").replace(
+        samples=60, transfer=dataclasses.replace(
+            TASK_DEFAULTS["slide"].config.with_preset("reference").transfer, elite_split=(6, 14, 0)))
+    assert req.config.transfer.quotas(req.config.elites) == (3, 7, 0)  # zero fresh, asked for
