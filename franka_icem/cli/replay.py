@@ -168,21 +168,14 @@ def _recorded_robustness(trajectory: Path) -> dict | None:
     """The robustness score recorded in the file's export manifest, if any (and still valid:
     ``record_in_manifest`` wrote it for the bytes the manifest lists)."""
     from franka_icem.errors import TrajectoryFormatError
-    from franka_icem.export.manifest import load_manifest, manifest_path
-    from franka_icem.io_utils import sha256_file
+    from franka_icem.export.manifest import manifest_listing
 
-    path = manifest_path(trajectory)
-    if not path.is_file():
-        return None
     try:
-        data = load_manifest(path)
+        found = manifest_listing(trajectory)
     except TrajectoryFormatError:
         return None
-    rob = data.get("robustness")
-    listed = {e.get("path"): e.get("sha256") for e in data.get("files", [])}
-    if not isinstance(rob, dict) or listed.get(Path(trajectory).name) != sha256_file(trajectory):
-        return None
-    return rob
+    rob = None if found is None else found[1].get("robustness")
+    return rob if isinstance(rob, dict) else None
 
 
 @app.command("show-plan")
