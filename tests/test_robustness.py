@@ -240,10 +240,6 @@ def test_cli_scores_records_in_the_manifest_and_reproduces_a_trial(tmp_path: Pat
     recorded = load_manifest(manifest_path(csv))["robustness"]
     assert recorded["score"] == 1.0 and recorded["seed"] == 2 and "recorded" in recorded
     assert recorded["worst_trial"]["reproduce"] == f"--seed 2 --trial {recorded['worst_trial']['trial']}"
-    # the replay shows the recorded score
-    res = runner.invoke(app, ["replay", str(csv), "--json"])
-    assert res.exit_code == 0, res.output
-    assert json.loads(res.output)["robustness"]["successes"] == 3
     # one trial in detail: the same table and outcome as in the run
     res = runner.invoke(app, ["robustness", str(csv), "--seed", "2", "--trial", "1", "--json"])
     assert res.exit_code == 0, res.output

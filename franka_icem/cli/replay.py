@@ -168,14 +168,21 @@ def _recorded_robustness(trajectory: Path) -> dict | None:
     """The robustness score recorded in the file's export manifest, if any (and still valid:
     ``record_in_manifest`` wrote it for the bytes the manifest lists)."""
     from franka_icem.errors import TrajectoryFormatError
-    from franka_icem.export.manifest import manifest_listing
+    from franka_icem.export.manifest import load_manifest, manifest_path
+    from franka_icem.io_utils import sha256_file
 
+    path = manifest_path(trajectory)
+    if not path.is_file():
+        return None
     try:
-        found = manifest_listing(trajectory)
+        data = load_manifest(path)
     except TrajectoryFormatError:
         return None
-    rob = None if found is None else found[1].get("robustness")
-    return rob if isinstance(rob, dict) else None
+    rob = data.get("robustness")
+    listed = {e.get("path"): e.get("sha256") for e in data.get("files", [])}
+    if not isinstance(rob, dict) or listed.get(Path(trajectory).name) != sha256_file(trajectory):
+        return None
+    return rob
 
 
 @app.command("show-plan")

@@ -18,8 +18,8 @@ from franka_icem.trajectory_io.manifest_metadata import MANIFEST_FORMAT, manifes
 from franka_icem.validation.report import ValidationReport
 from franka_icem.versions import software_versions
 
-__all__ = ["MANIFEST_FORMAT", "build_manifest", "load_manifest", "manifest_listing", "manifest_path",
-           "record_in_manifest", "robot_model_info", "verify_manifest"]
+__all__ = ["MANIFEST_FORMAT", "build_manifest", "load_manifest", "manifest_path", "record_in_manifest",
+           "robot_model_info", "verify_manifest"]
 
 
 def robot_model_info() -> dict[str, Any]:
@@ -152,31 +152,15 @@ def record_in_manifest(trajectory_path: str | Path, key: str, value: dict[str, A
     Raises:
         TrajectoryFormatError: when the manifest exists but is not a manifest.
     """
-    found = manifest_listing(trajectory_path)
-    if found is None:
-        return None
-    path, data = found
-    data[key] = {**plain(value), "recorded": _dt.datetime.now(_dt.UTC).isoformat(timespec="seconds")}
-    atomic_write_text(path, json.dumps(data, indent=1) + "\n", "export manifest")
-    return path
-
-
-def manifest_listing(trajectory_path: str | Path) -> tuple[Path, dict[str, Any]] | None:
-    """The manifest beside an exported file, when it lists the file with its current sha256.
-
-    Returns:
-        (the manifest's path, its data), or None when there is no manifest or it lists other
-        bytes (the file was edited or replaced after the export).
-
-    Raises:
-        TrajectoryFormatError: when the manifest exists but is not a manifest.
-    """
     trajectory_path = Path(trajectory_path)
     path = manifest_path(trajectory_path)
     if not path.is_file():
         return None
     data = load_manifest(path)
+    digest = sha256_file(trajectory_path)
     listed = {entry.get("path"): entry.get("sha256") for entry in data.get("files", [])}
-    if listed.get(trajectory_path.name) != sha256_file(trajectory_path):
+    if listed.get(trajectory_path.name) != digest:
         return None
-    return path, data
+    data[key] = {**plain(value), "recorded": _dt.datetime.now(_dt.UTC).isoformat(timespec="seconds")}
+    atomic_write_text(path, json.dumps(data, indent=1) + "\n", "export manifest")
+    return path
