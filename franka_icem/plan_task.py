@@ -255,8 +255,10 @@ class TwinRun:
         episode: the episode being planned.
     """
 
-    def __init__(self, env: TwinEnv, task: Task, episode: Episode) -> None:
+    def __init__(self, env: TwinEnv, task: Task, episode: Episode, rest_time: float = 0.0) -> None:
         self.env, self.task, self.episode = env, task, episode
+        self.rest_time = rest_time
+        self.last_action: Array | None = None
         self.tcp: list[Array] = [env.tcp.copy()]
         self.width: list[float] = [env.finger_width]
         self.objects: list[Array] = [self._objects()]
@@ -282,6 +284,7 @@ class TwinRun:
 
         command = self.env.gripper_command
         env.step(action, after_substep=measure)
+        self.last_action = np.array(action, dtype=np.float64)
         self.applied.append(self.env.gripper_command)
         if self.applied[-1] != command:  # a hand call: what lies between the fingers is its target
             between = np.flatnonzero(env.objects_between_fingers(env.data.qpos))
@@ -295,6 +298,40 @@ class TwinRun:
     def is_success(self) -> bool:
         """The task's success test on the current state."""
         return bool(self.task.success(self.env.state(), self.episode))
+
+    def rest_gripper(self) -> float:
+        """The gripper command to hold while coming to rest: the one the twin last applied (a
+        requested open that the blocking hand or the grasp rule kept from the fingers must not
+        open them now); without the blocking hand, the last action's."""
+        env = self.env
+        if env.gripper_blocking or env.gripper_closed:
+            return self.applied[-1] if self.applied else env.gripper_command
+        return float(self.last_action[3]) if self.last_action is not None else 1.0
+
+    def confirm_success(self) -> bool:
+        """Would the plan end here as a twin success? Brings the twin to rest as after the last
+        planned step (:meth:`come_to_rest` for ``rest_time``), applies the success test and the
+        contact rules, and restores the twin and the records exactly (``run_mpc`` asks this
+        before it stops, so MPC plans on instead of stopping on a state that fails once the
+        robot stops: a block that tips off the tower, a contact while braking)."""
+        if self.rest_time <= 0.0:
+            return True
+        env = self.env
+        state = env.get_state()
+        lengths = (len(self.tcp), len(self.width), len(self.objects), len(self.applied), len(self.hand_events))
+        monitor = self.contacts.snapshot()
+        last = self.last_action
+        try:
+            self.come_to_rest(self.rest_gripper(), self.rest_time)
+            ok = self.is_success() and self.verdict().passed
+        finally:
+            env.set_state(state)
+            for items, n in zip((self.tcp, self.width, self.objects, self.applied, self.hand_events),
+                                lengths, strict=True):
+                del items[n:]
+            self.contacts.restore(monitor)
+            self.last_action = last
+        return ok
 
     def verdict(self) -> ContactRecord:
         """The contact rules over everything stepped so far: the hand housing's clearance and the
@@ -385,14 +422,14 @@ def plan_task(
         seed=req.seed if req.planner_seed is None else req.planner_seed,
         library=library, episode_length=max_steps
     )
-    system = TwinRun(env, task, episode)
+    system = TwinRun(env, task, episode, rest_time=req.rest_time)
     recorder = TransferRecorder() if req.record_transfer else None
     log.info("planning %s with %s (%s reward), seed %d", req.task, req.planner, req.reward, req.seed)
     t0 = time.perf_counter()
     result = run_mpc(system, planner, max_steps, progress=progress, recorder=recorder,
                      settle_steps=req.settle_steps, hold_while_settling=(3,))
     wall = time.perf_counter() - t0
-    tail = _come_to_rest(env, system, result, req.rest_time)
+    tail = _come_to_rest(system, req.rest_time)
     actions = np.concatenate([result.actions, tail])
     task_success = system.is_success() if req.rest_time > 0.0 else result.success
     # the shared rules (franka_icem.contact_rules): a plan whose hand housing came within the
@@ -459,16 +496,10 @@ def _transfer_library(
     return library, library_path
 
 
-def _come_to_rest(env: TwinEnv, system: TwinRun, result: MPCResult, rest_time: float) -> Array:
-    """The actions of the rest after the episode (none for ``rest_time`` 0)."""
-    # the FR3 stops after the trajectory and is judged 0.5 s later: the twin does the same
-    # hold the hand as the twin last applied it (a requested open that the blocking hand or the
-    # grasp rule kept from the fingers must not open them now)
-    if env.gripper_blocking or env.gripper_closed:
-        last_gripper = system.applied[-1] if system.applied else env.gripper_command
-    else:
-        last_gripper = float(result.actions[-1, 3]) if result.steps else 1.0
-    return system.come_to_rest(last_gripper, rest_time) if rest_time > 0.0 else np.zeros((0, 4))
+def _come_to_rest(system: TwinRun, rest_time: float) -> Array:
+    """The actions of the rest after the episode (none for ``rest_time`` 0): the FR3 stops after
+    the trajectory and is judged 0.5 s later, and the twin does the same."""
+    return system.come_to_rest(system.rest_gripper(), rest_time) if rest_time > 0.0 else np.zeros((0, 4))
 
 
 def _final_errors(env: TwinEnv, episode: Episode) -> Array:
@@ -503,6 +534,7 @@ def _plan_metadata(
         "steps": result.steps,
         "rest_steps": int(tail.shape[0]),
         "success_before_rest": result.success,
+        "unconfirmed_stops": result.unconfirmed_stops,
         "task_success": task_success,
         "contact_rules": contacts.to_dict(),
         "robust": robust,

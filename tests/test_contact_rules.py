@@ -131,3 +131,41 @@ def test_a_twin_plan_with_a_housing_contact_is_not_a_twin_success(brake: bool) -
         assert verdict.passed and verdict.distance > CLEARANCE, verdict.describe()
     else:
         assert not verdict.passed and verdict.distance < 0.0 and verdict.object_index == 1, verdict.describe()
+
+
+def test_confirm_success_judges_at_rest_and_restores_the_twin() -> None:
+    """``TwinRun.confirm_success`` (what MPC asks before it stops) brings the twin to rest, judges
+    it like the plan's end, and then restores the twin and its records exactly: a block that
+    stands on the tower is confirmed, one that overhangs it by more than half its size (and so
+    tips off) is not."""
+    from franka_icem.plan_task import TwinRun
+    from franka_icem.tasks import get_task
+    from franka_icem.tasks.scripted import PickPlacePolicy
+
+    env = TwinEnv(default_twin("stack"))
+    episode = env.reset(0)
+    twin = TwinRun(env, get_task("stack"), episode, rest_time=0.5)
+    policy = PickPlacePolicy(env.cfg, episode)
+    for _ in range(400):
+        twin.step(policy(env.state()))
+        if twin.is_success() and policy.index >= episode.n_objects:
+            break
+    assert twin.is_success()
+    before = (env.get_state(), len(twin.tcp), len(twin.applied), len(twin.hand_events),
+              twin.contacts.snapshot(), list(twin.contacts.finger_touches))
+    assert twin.confirm_success()
+    after = (env.get_state(), len(twin.tcp), len(twin.applied), len(twin.hand_events),
+             twin.contacts.snapshot(), list(twin.contacts.finger_touches))
+    np.testing.assert_array_equal(before[0], after[0])
+    assert before[1:] == after[1:]
+
+    # the top block moved 32 mm sideways, at rest: within the 50 mm of success, but its centre
+    # of mass is beyond the lower block's edge
+    d = env.data
+    d.qpos[env.object_qpos_idx[1, 0]] += 0.032
+    mujoco.mj_forward(env.model, d)
+    assert twin.is_success()
+    state = env.get_state()
+    assert not twin.confirm_success()
+    np.testing.assert_array_equal(env.get_state(), state)
+    assert twin.is_success()

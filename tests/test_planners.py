@@ -196,6 +196,28 @@ def test_icem_beats_random_shooting_at_equal_budget(model) -> None:
     assert errors["icem"] < errors["rs"]
 
 
+def test_a_system_that_does_not_confirm_success_keeps_mpc_planning(model) -> None:
+    """``confirm_success`` is asked once success has held for the settle steps; each refusal
+    is one more planned step, counted in the result."""
+
+    class Doubting(ToySystem):
+        asked = 0
+
+        def confirm_success(self) -> bool:
+            self.asked += 1
+            return self.asked > 2
+
+    plain = run_mpc(ToySystem(model), make_planner("icem", make_problem(model), PlannerConfig(horizon=15), seed=0),
+                    max_steps=80, settle_steps=2)
+    system = Doubting(model)
+    doubted = run_mpc(system, make_planner("icem", make_problem(model), PlannerConfig(horizon=15), seed=0),
+                      max_steps=80, settle_steps=2)
+    assert plain.success and doubted.success and plain.unconfirmed_stops == 0
+    assert system.asked == 3 and doubted.unconfirmed_stops == 2
+    assert doubted.steps >= plain.steps + 2  # success may lapse and settle again on the way
+    np.testing.assert_array_equal(doubted.actions[:plain.steps], plain.actions)
+
+
 def test_same_seed_same_plan(model) -> None:
     runs = []
     for _ in range(2):

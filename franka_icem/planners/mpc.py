@@ -39,7 +39,10 @@ class MPCSystem(Protocol):
     """The "real" system the planner controls (for franka-icem: the twin's own MjData).
 
     A system may also have ``metrics() -> StepMetrics`` (called after every step); ``run_mpc``
-    records its reward and distance per step (NaN for a system without it).
+    records its reward and distance per step (NaN for a system without it). And it may have
+    ``confirm_success() -> bool``: asked once success has held for the settle steps, before
+    ``run_mpc`` stops; False (e.g. the objects would not stay in place once the robot comes to
+    rest) keeps it planning. It must leave the system as it found it.
     """
 
     def get_state(self) -> Array:
@@ -87,6 +90,8 @@ class MPCResult:
             reported).
         first_success_step: 1-based step after which the success test first held (0: it held
             at the start), None if it never did.
+        unconfirmed_stops: how often success had held for the settle steps but the system's
+            ``confirm_success`` refused the stop (MPC planned on).
     """
 
     actions: Array
@@ -101,6 +106,7 @@ class MPCResult:
     step_success: NDArray[np.bool_] = field(default_factory=lambda: np.zeros(0, dtype=bool))
     step_distances: Array = field(default_factory=lambda: np.zeros(0))
     first_success_step: int | None = None
+    unconfirmed_stops: int = 0
 
 
 def run_mpc(
@@ -142,6 +148,8 @@ def run_mpc(
     best: list[float] = []
     history: list[tuple[float, bool, float]] = []
     metrics = getattr(system, "metrics", None)
+    confirm: Callable[[], bool] | None = getattr(system, "confirm_success", None)
+    refused = 0
     physics = rollouts = 0
     planning_time = 0.0
     start = time.perf_counter()
@@ -152,7 +160,10 @@ def run_mpc(
     frozen: Array | None = None
     for t in range(max_steps):
         if success and stop_on_success and held > settle_steps:
-            break
+            if confirm is None or confirm():
+                break
+            refused += 1
+            log.debug("step %d: success holds, but the system does not confirm it; planning on", t)
         t0 = time.perf_counter()
         action = planner.plan(system.get_state())
         planning_time += time.perf_counter() - t0
@@ -195,12 +206,12 @@ def run_mpc(
                 )
             )
     return _result(planner, actions, success, time.perf_counter() - start, planning_time, physics,
-                   rollouts, best, history, first_success)
+                   rollouts, best, history, first_success, refused)
 
 
 def _result(planner: Planner, actions: list[Array], success: bool, wall: float, planning_time: float,
             physics: int, rollouts: int, best: list[float], history: list[tuple[float, bool, float]],
-            first_success: int | None) -> MPCResult:
+            first_success: int | None, unconfirmed: int = 0) -> MPCResult:
     d = planner.problem.action_dim
     return MPCResult(
         actions=np.asarray(actions, dtype=np.float64).reshape(-1, d),
@@ -215,4 +226,5 @@ def _result(planner: Planner, actions: list[Array], success: bool, wall: float, 
         step_success=np.asarray([h[1] for h in history], dtype=bool),
         step_distances=np.asarray([h[2] for h in history], dtype=np.float64),
         first_success_step=first_success,
+        unconfirmed_stops=unconfirmed,
     )

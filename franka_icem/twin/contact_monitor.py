@@ -179,6 +179,15 @@ class ContactMonitor:
         for k, force in touched.items():
             self.finger_touches.append((step, k, force))
 
+    def snapshot(self) -> tuple[float, int, int, int]:
+        """What :meth:`restore` needs to undo the updates made after this call."""
+        return (self.distance, self.step, self.object_index, len(self.finger_touches))
+
+    def restore(self, snapshot: tuple[float, int, int, int]) -> None:
+        """Forget every update made since ``snapshot`` was taken."""
+        self.distance, self.step, self.object_index, n = snapshot
+        del self.finger_touches[n:]
+
     def record(self, windows: Sequence[tuple[int, int, int]] | None = None) -> ContactRecord:
         """What was measured so far, judged with the plan's grasp windows.
 
