@@ -333,6 +333,14 @@ class TwinRun:
             self.last_action = last
         return ok
 
+    def failed(self) -> bool:
+        """Whether the hand housing came inside the clearance of an object it did not hold: no
+        later step can make the run a twin success, so ``run_mpc`` stops there instead of
+        planning on to the episode limit. (A finger touch is not final: a later grasp of the
+        same object can make it the approach of that grasp.)"""
+        record = self.contacts.record()
+        return not record.exempt and record.distance < record.clearance
+
     def verdict(self) -> ContactRecord:
         """The contact rules over everything stepped so far: the hand housing's clearance and the
         finger contacts, judged against the grasp windows of the run's hand calls."""
@@ -535,6 +543,7 @@ def _plan_metadata(
         "rest_steps": int(tail.shape[0]),
         "success_before_rest": result.success,
         "unconfirmed_stops": result.unconfirmed_stops,
+        "failed_at": result.failed_at,
         "task_success": task_success,
         "contact_rules": contacts.to_dict(),
         "robust": robust,

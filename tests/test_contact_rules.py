@@ -129,8 +129,10 @@ def test_a_twin_plan_with_a_housing_contact_is_not_a_twin_success(brake: bool) -
     verdict = twin.verdict()
     if brake:
         assert verdict.passed and verdict.distance > CLEARANCE, verdict.describe()
+        assert not twin.failed()
     else:
         assert not verdict.passed and verdict.distance < 0.0 and verdict.object_index == 1, verdict.describe()
+        assert twin.failed()  # final: MPC stops here rather than plan on
 
 
 def test_confirm_success_judges_at_rest_and_restores_the_twin() -> None:

@@ -218,6 +218,24 @@ def test_a_system_that_does_not_confirm_success_keeps_mpc_planning(model) -> Non
     np.testing.assert_array_equal(doubted.actions[:plain.steps], plain.actions)
 
 
+def test_mpc_stops_when_the_system_can_no_longer_succeed(model) -> None:
+    """``failed()`` True after a step ends the run there, unsuccessful, with the step recorded."""
+
+    class Doomed(ToySystem):
+        steps = 0
+
+        def step(self, action) -> None:
+            super().step(action)
+            self.steps += 1
+
+        def failed(self) -> bool:
+            return self.steps >= 4
+
+    result = run_mpc(Doomed(model), make_planner("icem", make_problem(model), PlannerConfig(horizon=15), seed=0),
+                     max_steps=80)
+    assert result.steps == 4 and result.failed_at == 4 and not result.success
+
+
 def test_same_seed_same_plan(model) -> None:
     runs = []
     for _ in range(2):

@@ -42,7 +42,9 @@ class MPCSystem(Protocol):
     records its reward and distance per step (NaN for a system without it). And it may have
     ``confirm_success() -> bool``: asked once success has held for the settle steps, before
     ``run_mpc`` stops; False (e.g. the objects would not stay in place once the robot comes to
-    rest) keeps it planning. It must leave the system as it found it.
+    rest) keeps it planning. It must leave the system as it found it. And ``failed() -> bool``,
+    asked after every step: True means no later step can make the run a success (for the twin:
+    a contact rule was broken), and ``run_mpc`` stops there.
     """
 
     def get_state(self) -> Array:
@@ -92,6 +94,8 @@ class MPCResult:
             at the start), None if it never did.
         unconfirmed_stops: how often success had held for the settle steps but the system's
             ``confirm_success`` refused the stop (MPC planned on).
+        failed_at: 1-based step after which the system's ``failed`` reported that no later step
+            could succeed, so the run stopped there (None: it did not).
     """
 
     actions: Array
@@ -107,6 +111,7 @@ class MPCResult:
     step_distances: Array = field(default_factory=lambda: np.zeros(0))
     first_success_step: int | None = None
     unconfirmed_stops: int = 0
+    failed_at: int | None = None
 
 
 def run_mpc(
@@ -149,7 +154,9 @@ def run_mpc(
     history: list[tuple[float, bool, float]] = []
     metrics = getattr(system, "metrics", None)
     confirm: Callable[[], bool] | None = getattr(system, "confirm_success", None)
+    failed: Callable[[], bool] | None = getattr(system, "failed", None)
     refused = 0
+    failed_at: int | None = None
     physics = rollouts = 0
     planning_time = 0.0
     start = time.perf_counter()
@@ -192,6 +199,10 @@ def run_mpc(
             frozen = np.asarray(action, dtype=np.float64)[hold].copy()
         if on_step is not None:
             on_step(t, info)
+        if stop_on_success and failed is not None and failed():
+            failed_at = t + 1
+            success = False
+            log.info("step %d: the run can no longer succeed; stopping", t + 1)
         if progress is not None:
             elapsed = time.perf_counter() - start
             progress(
@@ -205,13 +216,15 @@ def run_mpc(
                     success=success,
                 )
             )
+        if failed_at is not None:
+            break
     return _result(planner, actions, success, time.perf_counter() - start, planning_time, physics,
-                   rollouts, best, history, first_success, refused)
+                   rollouts, best, history, first_success, refused, failed_at)
 
 
 def _result(planner: Planner, actions: list[Array], success: bool, wall: float, planning_time: float,
             physics: int, rollouts: int, best: list[float], history: list[tuple[float, bool, float]],
-            first_success: int | None, unconfirmed: int = 0) -> MPCResult:
+            first_success: int | None, unconfirmed: int = 0, failed_at: int | None = None) -> MPCResult:
     d = planner.problem.action_dim
     return MPCResult(
         actions=np.asarray(actions, dtype=np.float64).reshape(-1, d),
@@ -227,4 +240,5 @@ def _result(planner: Planner, actions: list[Array], success: bool, wall: float, 
         step_distances=np.asarray([h[2] for h in history], dtype=np.float64),
         first_success_step=first_success,
         unconfirmed_stops=unconfirmed,
+        failed_at=failed_at,
     )
