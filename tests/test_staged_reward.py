@@ -35,7 +35,9 @@ def test_opening_is_rewarded_only_when_everything_is_placed() -> None:
     done = [[0.5, 0.0, 0.025], [0.5, 0.0, 0.075]]
     assert reward(done, [0.5, 0.0, 0.075], width=0.08) > reward(done, [0.5, 0.0, 0.075], width=0.0)
     half = [[0.5, 0.0, 0.025], [0.3, 0.1, 0.025]]
-    assert reward(half, [0.3, 0.1, 0.025], 0.08) == pytest.approx(reward(half, [0.3, 0.1, 0.025], 0.0))
+    no_fingers = StagedRewardConfig(finger_weight=0.0)  # closed fingers inside a block: that term
+    assert reward(half, [0.3, 0.1, 0.025], 0.08, no_fingers) == pytest.approx(
+        reward(half, [0.3, 0.1, 0.025], 0.0, no_fingers))
 
 
 def test_hand_body_touching_an_object_is_penalised() -> None:
@@ -147,3 +149,20 @@ def test_transfer_penalty_charges_a_tipped_block_not_a_held_one() -> None:
     assert float(held[0]) < 0.05 * float(free[0])
     slow = transfer_penalty(block, far_tcp, width, cfg, objects_angvel=0.1 * spin)
     assert float(slow[0]) == 0.0
+
+
+def test_a_finger_on_an_object_it_does_not_grasp_is_penalised() -> None:
+    """Stack seed 6's trap: the open hand beside block 0 with one finger on its top edge (TCP
+    26 mm off in y, 30 mm above the block's centre) costs ``finger_weight`` per metre of
+    overlap; the same hand centred over the block, fingers either side, and the hand closed on
+    it (the block between the fingers) cost nothing."""
+    from franka_icem.tasks.staged_reward import finger_overlap
+
+    objects = np.array([[0.58, 0.086, 0.025], [0.4, -0.1, 0.025]])
+    on_edge = finger_overlap(objects, np.array([0.562, 0.06, 0.054]), np.array(0.08))
+    assert on_edge > 0.002
+    off = StagedRewardConfig(finger_weight=0.0)
+    assert (reward(objects.tolist(), [0.562, 0.06, 0.054], 0.08, off)
+            - reward(objects.tolist(), [0.562, 0.06, 0.054], 0.08)) == pytest.approx(50.0 * on_edge)
+    assert finger_overlap(objects, np.array([0.58, 0.086, 0.03]), np.array(0.08)) == 0.0  # around it
+    assert finger_overlap(objects, np.array([0.58, 0.086, 0.027]), np.array(0.05)) < 1e-4  # grasped

@@ -24,6 +24,9 @@ from franka_icem.twin.config import default_twin
 from franka_icem.twin.env import TwinEnv
 from franka_icem.twin.hand import HAND_TCP_OFFSET
 
+TIMESTEPS = {"push": 0.001, "stack": 0.004, "stack3": 0.004, "shelf1": 0.004, "shelf2": 0.004}
+"""[s] the shipped twins' physics steps where not 2 ms (scenes/<task>.toml)."""
+
 
 def _no_warnings(data: mujoco.MjData) -> list[str]:
     return [mujoco.mjtWarning(i).name for i in range(len(data.warning)) if data.warning[i].number > 0]
@@ -38,8 +41,8 @@ def test_twin_compiles_and_steps_without_warnings(name: str) -> None:
         env.step(rng.uniform(-1.0, 1.0, size=4))
     assert _no_warnings(env.data) == []
     assert np.all(np.isfinite(env.data.qpos))
-    # 25 Hz control; push steps at the FR3 replay's 1 ms (scenes/push.toml)
-    assert env.model.opt.timestep == (0.001 if name == "push" else 0.002)
+    # 25 Hz control; push steps at the FR3 replay's 1 ms, the pick-and-place tasks at 4 ms
+    assert env.model.opt.timestep == TIMESTEPS.get(name, 0.002)
     assert env.model.opt.timestep * env.substeps == pytest.approx(0.04)
     assert env.model.nu == 4
 

@@ -15,6 +15,9 @@ from franka_icem.twin.config import TwinConfig, default_twin, load_twin, parse_t
 
 DATA = Path(__file__).parent / "data" / "twins"
 
+TIMESTEPS = {"push": 0.001, "stack": 0.004, "stack3": 0.004, "shelf1": 0.004, "shelf2": 0.004}
+"""[s] the shipped twins' physics steps where not 2 ms (scenes/<task>.toml)."""
+
 
 @pytest.mark.parametrize("name", TASK_NAMES)
 def test_default_twin_loads_for_every_task(name: str) -> None:
@@ -24,8 +27,8 @@ def test_default_twin_loads_for_every_task(name: str) -> None:
     assert cfg.n_objects == get_task(name).n_objects
     assert cfg.source == (scenes_dir() / f"{name}.toml").resolve()
     assert cfg.source_sha256 is not None and len(cfg.source_sha256) == 64
-    # push steps at the FR3 replay's 1 ms (scenes/push.toml), the others at 2 ms
-    assert cfg.physics.timestep == (0.001 if name == "push" else 0.002)
+    # push steps at the FR3 replay's 1 ms, the pick-and-place tasks at 4 ms, the others at 2 ms
+    assert cfg.physics.timestep == TIMESTEPS.get(name, 0.002)
     assert cfg.control_dt == pytest.approx(0.04)
     assert cfg.action_scale == 0.05
 

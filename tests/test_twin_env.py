@@ -20,7 +20,7 @@ def env() -> TwinEnv:
 
 
 def test_attributes(env: TwinEnv) -> None:
-    assert env.substeps == 20 and env.control_dt == pytest.approx(0.04)
+    assert env.substeps == 10 and env.control_dt == pytest.approx(0.04)  # stack steps at 4 ms
     assert_allclose(env.action_low, -np.ones(4)) and assert_allclose(env.action_high, np.ones(4))
     assert env.nq == 3 + 2 + 7 * 2 and env.nv == 3 + 2 + 6 * 2 and env.nu == 4
     assert env.state_size == mujoco.mj_stateSize(env.model, STATE_SPEC)

@@ -24,6 +24,13 @@ For objects j = 0 .. n-1 with smooth gates ``g_j = prod_{i<j} sigmoid((r - d_i) 
   FR3 where replay and the validator reject such contact: ``overlap_j`` is the smallest per-axis
   overlap of object j's box (grown by ``hand_clearance``) with the hand's collision box, zero when
   they are apart.
+* ``- f * sum_j sum_fingers finger_overlap_jf * (1 - near_j)``: a finger touches an object only to
+  grasp it, i.e. when the object is between the fingers (``near_j`` below). ``finger_overlap`` is
+  the smallest per-axis overlap of object j's box (grown by ``finger_clearance``) with the box
+  around one finger (pad and finger body). Without it MPC found a local optimum that the FR3
+  judge fails: a finger resting on a block's top edge, dragging the block slowly towards its goal
+  for 250 steps without ever closing the hand (stack seed 6; slow pushes pass the push term's dead
+  band).
 * ``- k * sum_j max(0, |v_xy_j| - v_0) * low_j * (1 - near_j)`` with
   ``low_j = sigmoid((s + h_push - z_j) / w)`` and ``near_j = sigmoid((r_h - |p_j - p_tcp|) / w)``:
   an object must not slide over the table (``s`` its half size, so ``z_j = s`` when it rests
@@ -51,7 +58,7 @@ from numpy.typing import NDArray
 
 from franka_icem.errors import ConfigError
 
-__all__ = ["StagedRewardConfig", "staged_reward", "transfer_penalty"]
+__all__ = ["StagedRewardConfig", "finger_overlap", "staged_reward", "transfer_penalty"]
 
 Array = NDArray[np.float64]
 
@@ -66,13 +73,23 @@ class StagedRewardConfig:
         far_penalty: F [m], charged per object whose gate is closed; must exceed the largest
             reach + carry distance so that placing always pays.
         clearance: [m] travel height above the goal height while away from the goal in xy.
-        clearance_weight: c [-].
+        clearance_weight: c [-]. 5: at 1, stack plans carried the top block in at the tower's
+            height with 3 mm to spare, which the twin survives and the FR3 replay does not (the
+            carried block knocks the lower one 35-65 mm off; stack seeds 5 and 9 of two sweeps).
         clearance_radius: r_xy [m], xy distance from the goal below which the object may descend.
         open_weight: o [-], weight of the finger opening once everything is placed.
         max_width: [m] hand stroke (normalises the opening).
         hand_weight: h [1/m], weight of the hand/object overlap (0 switches the term off).
         hand_offset: [m] centre of the hand's collision box above the TCP (TCP pointing down).
         hand_half_extents: [m] half sizes of that box along world x, y, z (hand yaw 0).
+        finger_weight: f [1/m], weight of a finger's overlap with an object that is not between
+            the fingers (0 switches the term off).
+        finger_clearance: [m] the object box is grown by this for the finger term.
+        finger_half_extents: [m] half sizes (world x, y, z) of the box around one finger, pad and
+            finger body (our FR3 hand model, hand pointing down, yaw 0).
+        finger_offset: [m] (y beyond half the opening, z above the TCP) of that box's centre.
+        finger_free_radius: [m] an object whose centre is within this of the TCP is between the
+            fingers, where they may touch it (a grasp).
         hand_clearance: [m] distance the hand should keep from the objects: 8 mm, 3 mm more
             than the validator's 5 mm, because the hand box only approximates the FR3 hand's
             collision geometry (with 5 mm, shelf1 plans failed validation with the hand 4.1-4.9
@@ -103,7 +120,7 @@ class StagedRewardConfig:
     gate_width: float = 0.005
     far_penalty: float = 1.0
     clearance: float = 0.03
-    clearance_weight: float = 1.0
+    clearance_weight: float = 5.0
     clearance_radius: float = 0.02
     open_weight: float = 0.2
     max_width: float = 0.08
@@ -111,6 +128,11 @@ class StagedRewardConfig:
     hand_offset: float = 0.0834
     hand_half_extents: tuple[float, float, float] = (0.033, 0.1035, 0.047)
     hand_clearance: float = 0.008
+    finger_weight: float = 50.0
+    finger_clearance: float = 0.002
+    finger_half_extents: tuple[float, float, float] = (0.011, 0.0132, 0.0273)
+    finger_offset: tuple[float, float] = (0.0132, 0.0178)
+    finger_free_radius: float = 0.03
     object_half_size: float = 0.025
     push_weight: float = 6.0
     push_height: float = 0.01
@@ -130,7 +152,7 @@ class StagedRewardConfig:
             if not (np.isfinite(v) and v > 0):
                 raise ConfigError(f"StagedRewardConfig.{name} must be > 0, got {v!r}")
         for name in ("clearance", "clearance_weight", "open_weight", "hand_weight", "hand_clearance",
-                     "object_half_size", "push_weight", "push_height", "held_radius", "push_speed",
+                     "object_half_size", "finger_weight", "finger_clearance", "finger_free_radius", "push_weight", "push_height", "held_radius", "push_speed",
                      "obstacle_weight", "obstacle_clearance", "drop_weight", "drop_speed",
                      "grip_margin", "tumble_weight", "tumble_speed"):
             v = getattr(self, name)
@@ -192,6 +214,8 @@ def staged_reward(
     opening = np.clip(np.asarray(finger_width) / cfg.max_width, 0.0, 1.0)
     total = np.sum(progress, axis=-1) - np.sum(active * reach, axis=-1) + cfg.open_weight * g_all * opening
     total = total - transfer_penalty(p, tcp, finger_width, cfg, objects_linvel, objects_angvel)
+    if cfg.finger_weight > 0.0:
+        total = total - cfg.finger_weight * finger_overlap(p, tcp, finger_width, cfg)
     if cfg.obstacle_weight > 0.0 and obstacles is not None and len(obstacles):
         boxes = np.asarray(obstacles, dtype=np.float64).reshape(-1, 6)
         grow = np.array([cfg.obstacle_clearance, cfg.obstacle_clearance, 0.0])
@@ -200,6 +224,38 @@ def staged_reward(
         overlap = np.maximum(0.0, gap).min(axis=-1)  # (..., n, m)
         total = total - cfg.obstacle_weight * np.sum(overlap, axis=(-2, -1))
     return np.asarray(total)
+
+
+def finger_overlap(objects_pos: Array, tcp: Array, finger_width: Array,
+                   config: StagedRewardConfig | None = None) -> Array:
+    """Sum over objects and both fingers of a finger's overlap [m] with an object that is not
+    between the fingers (the staged reward's finger term, before its weight).
+
+    Args:
+        objects_pos: (..., n, 3) [m] object centres.
+        tcp: (..., 3) [m] TCP position.
+        finger_width: (...,) [m] finger opening.
+        config: parameters.
+
+    Returns:
+        (...,) the summed overlap, >= 0.
+    """
+    cfg = config or StagedRewardConfig()
+    p = np.asarray(objects_pos, dtype=np.float64)
+    t = np.asarray(tcp, dtype=np.float64)
+    half_w = 0.5 * np.asarray(finger_width, dtype=np.float64)[..., None]  # (..., 1)
+    dy, dz = cfg.finger_offset
+    reach_out = np.asarray(cfg.finger_half_extents) + cfg.object_half_size + cfg.finger_clearance
+    rel = p - t[..., None, :]  # (..., n, 3) object relative to the TCP
+    free = 1.0 - _sigmoid((cfg.finger_free_radius - np.linalg.norm(rel, axis=-1)) / cfg.gate_width)
+    total = np.zeros(p.shape[:-2])
+    for side in (-1.0, 1.0):
+        centre_y = side * (half_w + dy)  # (..., 1)
+        gap = np.stack([reach_out[0] - np.abs(rel[..., 0]),
+                        reach_out[1] - np.abs(rel[..., 1] - centre_y),
+                        reach_out[2] - np.abs(rel[..., 2] - dz)], axis=-1)
+        total = total + np.sum(np.maximum(0.0, gap).min(axis=-1) * free, axis=-1)
+    return total
 
 
 def transfer_penalty(

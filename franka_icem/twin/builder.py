@@ -53,11 +53,11 @@ CONTACT_STATIC = (1, 0)
 CONTACT_HAND = (2, 1)
 CONTACT_OBJECT = (4, 7)
 CONTACT_HAND_ONLY = (8, 2)
-GHOST_TIMECONST = 0.004
-"""Contact time constant [s] of the grown copies: twice the twin's 2 ms step, the stiffest stable
-setting, so a fast descent does not sink the fingers through the clearance (with MuJoCo's default
-0.02 s an impact at full speed came within 0.4 mm of the board; with this, 4.3 mm short of a 7 mm
-copy)."""
+GHOST_STEPS = 2.0
+"""Contact time constant of the grown copies, in physics steps: twice the twin's step (4 ms at
+2 ms), the stiffest stable setting, so a fast descent does not sink the fingers through the
+clearance (with MuJoCo's default 0.02 s an impact at full speed came within 0.4 mm of the board;
+with 4 ms at a 2 ms step, 4.3 mm short of a 7 mm copy)."""
 CLEARANCE_PREFIX = "clearance_"
 """Name prefix of the twin's grown, hand-only copies of the shelf geometry."""
 
@@ -340,12 +340,13 @@ def build_twin_spec(cfg: TwinConfig, n_goals: int | None = None) -> mujoco.MjSpe
                                    rgba=[0.3, 0.3, 0.3, 1.0])
     _set_contact(base, (0, 0))
     add_environment(spec, cfg, n_goals=n_goals)
-    _add_hand_clearance(spec, ph.hand_clearance)
+    _add_hand_clearance(spec, ph.hand_clearance, GHOST_STEPS * ph.timestep)
     return spec
 
 
-def _add_hand_clearance(spec: mujoco.MjSpec, clearance: float) -> None:
-    """Give every shelf box a copy grown by ``clearance`` [m] that only the hand collides with."""
+def _add_hand_clearance(spec: mujoco.MjSpec, clearance: float, timeconst: float) -> None:
+    """Give every shelf box a copy grown by ``clearance`` [m] that only the hand collides with,
+    with contact time constant ``timeconst`` [s]."""
     if clearance <= 0.0:
         return
     for geom in list(spec.worldbody.geoms):
@@ -356,7 +357,7 @@ def _add_hand_clearance(spec: mujoco.MjSpec, clearance: float) -> None:
             size=[float(h) + clearance for h in geom.size[:3]], group=3,
             rgba=[1.0, 0.3, 0.2, 0.0], contype=CONTACT_HAND_ONLY[0],
             conaffinity=CONTACT_HAND_ONLY[1], friction=list(geom.friction),
-            solref=[GHOST_TIMECONST, 1.0])
+            solref=[timeconst, 1.0])
         ghost.mass = 0.0
 
 
