@@ -55,10 +55,10 @@ def run_seed(seed: int, task: str, out: Path, source: Path | None, plan_args: li
     if done.returncode != 0:
         return row
     twin = meta["twin_file"]
-    twin_args = [] if twin.endswith("(default)") else ["--twin", twin]
+    if twin.endswith("(default)"):  # the source tree's own scene
+        twin = str((source or Path(__file__).resolve().parents[1]) / "scenes" / f"{task}.toml")
     csv = out / f"{task}_seed{seed}.csv"
-    exported = subprocess.run([*cli, "export", "--plan", str(plan), "-o", str(csv), *twin_args,
-                               *([] if twin_args else ["--twin", f"scenes/{task}.toml"])],
+    exported = subprocess.run([*cli, "export", "--plan", str(plan), "-o", str(csv), "--twin", twin],
                               env=env, capture_output=True, text=True)
     row["validated"] = exported.returncode == 0
     if exported.returncode != 0:
