@@ -166,3 +166,21 @@ def test_a_finger_on_an_object_it_does_not_grasp_is_penalised() -> None:
             - reward(objects.tolist(), [0.562, 0.06, 0.054], 0.08)) == pytest.approx(50.0 * on_edge)
     assert finger_overlap(objects, np.array([0.58, 0.086, 0.03]), np.array(0.08)) == 0.0  # around it
     assert finger_overlap(objects, np.array([0.58, 0.086, 0.027]), np.array(0.05)) < 1e-4  # grasped
+
+
+@pytest.mark.parametrize("far", [[0.33, -0.3, 0.025], [0.68, -0.3, 0.025], [0.33, 0.3, 0.025]])
+def test_placing_block_0_pays_even_with_block_1_at_the_far_end_of_the_workspace(far: list[float]) -> None:
+    """shelf2's cliff: block 1 on the table at a corner of the twins' workspace, its goal on the
+    top board (0.225 m), the hand at the placed block 0: opening block 1's stage (its distance,
+    its carry-height shortfall at weight 5 and the reach to it) must cost less than the far
+    penalty it replaces, so that setting block 0 on its goal beats hovering 5 cm above it."""
+    goals = np.array([[0.455, 0.25, 0.085], [0.635, 0.25, 0.225]])
+    hover = staged_reward(np.array([[0.455, 0.25, 0.135], far]), np.array([0.455, 0.25, 0.135]),
+                          np.array(0.05), goals)
+    placed = staged_reward(np.array([[0.455, 0.25, 0.085], far]), np.array([0.455, 0.25, 0.085]),
+                           np.array(0.05), goals)
+    assert placed > hover
+    cliff = StagedRewardConfig(far_penalty=1.0)  # the old default: placing lowered the reward
+    assert staged_reward(np.array([[0.455, 0.25, 0.085], far]), np.array([0.455, 0.25, 0.085]),
+                         np.array(0.05), goals, cliff) < staged_reward(
+        np.array([[0.455, 0.25, 0.135], far]), np.array([0.455, 0.25, 0.135]), np.array(0.05), goals, cliff)

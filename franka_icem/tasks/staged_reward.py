@@ -70,8 +70,14 @@ class StagedRewardConfig:
     Attributes:
         place_radius: r [m], distance at which an object counts as placed (gate at 0.5).
         gate_width: w [m], logistic width of the gates.
-        far_penalty: F [m], charged per object whose gate is closed; must exceed the largest
-            reach + carry distance so that placing always pays.
+        far_penalty: F [m], charged per object whose gate is closed; must exceed what the next
+            object's stage costs once it opens (its distance to its goal, ``clearance_weight``
+            times its carry-height shortfall, the reach to it), so that placing always pays. 3:
+            at most about 0.7 + 0.7 + 5 * 0.23 = 2.55 m in the twins' workspace. At 1, placing
+            block 0 lowered the reward in shelf2 (block 1 starts 0.46 m from a goal 0.13 m up
+            and 0.5 m from the hand: placed block 0 scored -1.13 against -1.10 hovering 5 cm
+            off, -1.52 with the carry weight at 5), so plans held block 0 just outside the
+            place radius and never went on to block 1.
         clearance: [m] travel height above the goal height while away from the goal in xy.
         clearance_weight: c [-]. 5: at 1, stack plans carried the top block in at the tower's
             height with 3 mm to spare, which the twin survives and the FR3 replay does not (the
@@ -118,7 +124,7 @@ class StagedRewardConfig:
 
     place_radius: float = 0.02
     gate_width: float = 0.005
-    far_penalty: float = 1.0
+    far_penalty: float = 3.0
     clearance: float = 0.03
     clearance_weight: float = 5.0
     clearance_radius: float = 0.02
