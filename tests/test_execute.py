@@ -352,3 +352,36 @@ def test_ctrl_c_during_a_segment_ends_at_rest(exported: Path, tmp_path: Path,
     # (franky-sim's idle servo chatters on joint 7 at +-0.08 rad/s with a 0.1 mrad amplitude)
     q = np.array([[float(r[f"fr3_joint{j}"]) for j in range(1, 8)] for r in stop[-5:]])
     assert np.max(np.ptp(q, axis=0)) < 5e-4
+
+
+def test_a_ctrl_c_while_a_finished_motion_is_joined_stops_the_arm() -> None:
+    """The first Ctrl-C can arrive after the polling loop, while the link waits for the motion
+    to hand back control (it did under load in CI, and the run then went on to the end): it
+    must stop the arm and count as an interrupt, not pass for a second Ctrl-C."""
+    from franka_icem.execute.franky_link import FrankyLink
+
+    class Robot:
+        def __init__(self) -> None:
+            self.polls = 0
+            self.moves: list[str] = []
+
+        @property
+        def is_in_control(self) -> bool:
+            self.polls += 1
+            if self.polls == 2:
+                raise KeyboardInterrupt
+            return self.polls < 4
+
+        def move(self, motion: str, asynchronous: bool = False) -> None:
+            self.moves.append(motion)
+
+        def join_motion(self) -> None:
+            pass
+
+    link = object.__new__(FrankyLink)
+    link.robot = Robot()
+    error, late = link._join(None, False, lambda: "stop")
+    assert late and error is None and link.robot.moves == ["stop"]
+    link.robot = Robot()  # already interrupted in the loop: a second Ctrl-C only waits
+    error, late = link._join(None, True, lambda: "stop")
+    assert not late and error is None and link.robot.moves == []

@@ -247,7 +247,9 @@ class FrankyLink:
                 error = _one_line(exc)
         except Exception as exc:
             error = _one_line(exc)
-        error = self._join(error, interrupted)
+        error, late = self._join(error, interrupted, stop_motion)
+        if late:  # Ctrl-C while waiting for the motion to end: stopped there
+            interrupted, stop_index = True, rec.n
         if stop_index >= 0:  # the stop motion runs without our callback: sample the arm at rest
             for _ in range(STOP_SAMPLES):
                 s = robot.state
@@ -271,23 +273,36 @@ class FrankyLink:
             interrupted=interrupted, error=error,
         )
 
-    def _join(self, error: str | None, interrupted: bool) -> str | None:
-        """Wait (interruptibly) for the current motion, stop included, to end; return its error."""
+    def _join(self, error: str | None, interrupted: bool, stop_motion: Callable[[], Any]
+              ) -> tuple[str | None, bool]:
+        """Wait (interruptibly) for the current motion, stop included, to end.
+
+        Returns:
+            (its error, whether a first Ctrl-C came while waiting: the motion was then stopped
+            with ``stop_motion`` as in the polling loop, and the run counts as interrupted).
+        """
+        late = False
         while True:
             try:
                 while self.robot.is_in_control:
                     time.sleep(POLL_PERIOD)
                 self.robot.join_motion()
-                return error
+                return error, late
             except KeyboardInterrupt:
-                # a second Ctrl-C while stopping: keep waiting for the stop motion
-                logger.warning("Ctrl-C again: waiting for the stop motion to end")
-                continue
+                if interrupted or late:  # a second Ctrl-C while stopping: keep waiting for the stop
+                    logger.warning("Ctrl-C again: waiting for the stop motion to end")
+                    continue
+                late = True
+                logger.warning("Ctrl-C: stopping the arm with a stop motion")
+                try:
+                    self.robot.move(stop_motion(), asynchronous=True)
+                except Exception as exc:
+                    error = error or _one_line(exc)
             except Exception as exc:
                 text = _one_line(exc)
-                if interrupted and "preempted" in text.lower():
-                    return error
-                return error or text
+                if (interrupted or late) and "preempted" in text.lower():
+                    return error, late
+                return error or text, late
 
     def _settle_idle(self, q_end: Array, tol: float, vel: float, timeout: float
                      ) -> tuple[bool, float, Array, Array]:
