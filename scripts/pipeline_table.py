@@ -35,7 +35,8 @@ def _failure(row: dict[str, str]) -> str | None:
     if row["success"] != "true":
         return f"s{row['seed']}: twin: not solved"
     if row["validated"] != "true":
-        return f"s{row['seed']}: validation: {row['validation_violations'][:80]}"
+        why = row["validation_violations"] or row["export_error"].split("(use force")[0]
+        return f"s{row['seed']}: {why.strip()[:100]}"
     return f"s{row['seed']}: {row['fr3_reasons'][:100]}"
 
 
