@@ -30,22 +30,35 @@ import time
 from pathlib import Path
 
 
-def _cli(source: Path | None) -> tuple[list[str], dict[str, str]]:
+REPO = Path(__file__).resolve().parents[1]
+
+
+def _cli(source: Path | None) -> tuple[list[str], dict[str, str], Path]:
+    """The command, its environment and its working directory: ``python -m`` puts the working
+    directory first on ``sys.path``, so the CLI runs in the source tree it is to import."""
     env = dict(os.environ)
-    if source is not None:
-        env["PYTHONPATH"] = str(source.resolve()) + os.pathsep + env.get("PYTHONPATH", "")
-    return [sys.executable, "-m", "franka_icem"], env
+    root = (source or REPO).resolve()
+    env["PYTHONPATH"] = str(root) + os.pathsep + env.get("PYTHONPATH", "")
+    return [sys.executable, "-m", "franka_icem"], env, root
+
+
+def _imported(cli: list[str], env: dict[str, str], cwd: Path) -> str:
+    """Where the CLI's ``franka_icem`` comes from (the check that ``--source`` took effect)."""
+    done = subprocess.run([cli[0], "-c", "import franka_icem; print(franka_icem.__file__)"], env=env, cwd=cwd,
+                          capture_output=True, text=True)
+    return done.stdout.strip()
 
 
 def run_seed(seed: int, task: str, out: Path, source: Path | None, plan_args: list[str],
              threads: int) -> dict[str, object]:
-    cli, env = _cli(source)
+    cli, env, cwd = _cli(source)
     plan = out / f"{task}_seed{seed}.plan.json"
     t0 = time.perf_counter()
     done = subprocess.run([*cli, "plan", "--task", task, "--seed", str(seed), "--threads", str(threads),
-                           "-q", "-o", str(plan), *plan_args], env=env, capture_output=True, text=True)
+                           "-q", "-o", str(plan), *plan_args], env=env, cwd=cwd, capture_output=True, text=True)
     wall = time.perf_counter() - t0
-    row: dict[str, object] = {"seed": seed, "plan_wall_s": wall, "twin_success": done.returncode == 0}
+    row: dict[str, object] = {"seed": seed, "plan_wall_s": wall, "twin_success": done.returncode == 0,
+                              "imported": _imported(cli, env, cwd)}
     if not plan.exists():
         row["error"] = done.stderr[-500:]
         return row
@@ -56,16 +69,16 @@ def run_seed(seed: int, task: str, out: Path, source: Path | None, plan_args: li
         return row
     twin = meta["twin_file"]
     if twin.endswith("(default)"):  # the source tree's own scene
-        twin = str((source or Path(__file__).resolve().parents[1]) / "scenes" / f"{task}.toml")
+        twin = str(cwd / "scenes" / f"{task}.toml")
     csv = out / f"{task}_seed{seed}.csv"
     exported = subprocess.run([*cli, "export", "--plan", str(plan), "-o", str(csv), "--twin", twin],
-                              env=env, capture_output=True, text=True)
+                              env=env, cwd=cwd, capture_output=True, text=True)
     row["validated"] = exported.returncode == 0
     if exported.returncode != 0:
         row["error"] = exported.stdout[-300:] + exported.stderr[-300:]
         return row
     replayed = subprocess.run([*cli, "replay", str(csv), "--plan", str(plan), "--json"],
-                              env=env, capture_output=True, text=True)
+                              env=env, cwd=cwd, capture_output=True, text=True)
     try:
         report = json.loads(replayed.stdout)
     except json.JSONDecodeError:
