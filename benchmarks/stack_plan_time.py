@@ -29,7 +29,6 @@ import tempfile
 import time
 from pathlib import Path
 
-
 REPO = Path(__file__).resolve().parents[1]
 
 
@@ -54,8 +53,9 @@ def run_seed(seed: int, task: str, out: Path, source: Path | None, plan_args: li
     cli, env, cwd = _cli(source)
     plan = out / f"{task}_seed{seed}.plan.json"
     t0 = time.perf_counter()
-    done = subprocess.run([*cli, "plan", "--task", task, "--seed", str(seed), "--threads", str(threads),
-                           "-q", "-o", str(plan), *plan_args], env=env, cwd=cwd, capture_output=True, text=True)
+    command = [*cli, "plan", "--task", task, "--seed", str(seed), "--threads", str(threads), "-q",
+               "-o", str(plan), *plan_args]
+    done = subprocess.run(command, env=env, cwd=cwd, capture_output=True, text=True)
     wall = time.perf_counter() - t0
     row: dict[str, object] = {"seed": seed, "plan_wall_s": wall, "twin_success": done.returncode == 0,
                               "imported": _imported(cli, env, cwd)}
@@ -103,14 +103,16 @@ def summary(rows: list[dict[str, object]]) -> dict[str, object]:
 
 
 def compare(files: list[Path]) -> None:
-    print("| run | seeds | median plan wall [s] | max [s] | median steps | median physics steps | twin | FR3 |")
+    print("| run | seeds | median plan wall [s] | max [s] | median steps | median physics steps | twin "
+          "| FR3 |")
     print("|---|---|---|---|---|---|---|---|")
     for f in files:
         data = json.loads(f.read_text())
         s = data["summary"]
-        print(f"| {data['label']} | {s['seeds']} | {s['plan_wall_median_s']:.1f} | {s['plan_wall_max_s']:.1f} | "
-              f"{s['steps_median']:g} | {s['physics_steps_median'] / 1e6:.2f} M | {s['twin_success']}/{s['seeds']} | "
-              f"{s['fr3_success']}/{s['seeds']} |")
+        n = s["seeds"]
+        print(f"| {data['label']} | {n} | {s['plan_wall_median_s']:.1f} | {s['plan_wall_max_s']:.1f} | "
+              f"{s['steps_median']:g} | {s['physics_steps_median'] / 1e6:.2f} M | {s['twin_success']}/{n} | "
+              f"{s['fr3_success']}/{n} |")
 
 
 def main() -> None:

@@ -318,7 +318,8 @@ class TwinRun:
             return True
         env = self.env
         state = env.get_state()
-        lengths = (len(self.tcp), len(self.width), len(self.objects), len(self.applied), len(self.hand_events))
+        records = (self.tcp, self.width, self.objects, self.applied, self.hand_events)
+        lengths = [len(items) for items in records]
         monitor = self.contacts.snapshot()
         last = self.last_action
         try:
@@ -326,8 +327,7 @@ class TwinRun:
             ok = self.is_success() and self.verdict().passed
         finally:
             env.set_state(state)
-            for items, n in zip((self.tcp, self.width, self.objects, self.applied, self.hand_events),
-                                lengths, strict=True):
+            for items, n in zip(records, lengths, strict=True):
                 del items[n:]
             self.contacts.restore(monitor)
             self.last_action = last

@@ -63,7 +63,8 @@ def table(rows: list[dict[str, str]], tasks: list[str]) -> str:
         label = f"{sel[0]['label'].split(' (')[0]} ({sel[0]['reward']})"
         lines.append(f"| {task} | {label} | {n} | {count['success']}/{n} | {count['validated']}/{n} | "
                      f"**{count['fr3_success']}/{n}** | [{100 * lo:.0f}%, {100 * hi:.0f}%] | "
-                     f"{count['fr3_task_success']}/{n} | {ratio} | {tracking} | {planning:.1f} | {failures} |")
+                     f"{count['fr3_task_success']}/{n} | {ratio} | {tracking} | {planning:.1f} | "
+                     f"{failures} |")
     return "\n".join(lines)
 
 

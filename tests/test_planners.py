@@ -207,11 +207,12 @@ def test_a_system_that_does_not_confirm_success_keeps_mpc_planning(model) -> Non
             self.asked += 1
             return self.asked > 2
 
-    plain = run_mpc(ToySystem(model), make_planner("icem", make_problem(model), PlannerConfig(horizon=15), seed=0),
-                    max_steps=80, settle_steps=2)
+    def planner() -> ICEM:
+        return make_planner("icem", make_problem(model), PlannerConfig(horizon=15), seed=0)
+
+    plain = run_mpc(ToySystem(model), planner(), max_steps=80, settle_steps=2)
     system = Doubting(model)
-    doubted = run_mpc(system, make_planner("icem", make_problem(model), PlannerConfig(horizon=15), seed=0),
-                      max_steps=80, settle_steps=2)
+    doubted = run_mpc(system, planner(), max_steps=80, settle_steps=2)
     assert plain.success and doubted.success and plain.unconfirmed_stops == 0
     assert system.asked == 3 and doubted.unconfirmed_stops == 2
     assert doubted.steps >= plain.steps + 2  # success may lapse and settle again on the way
@@ -231,8 +232,8 @@ def test_mpc_stops_when_the_system_can_no_longer_succeed(model) -> None:
         def failed(self) -> bool:
             return self.steps >= 4
 
-    result = run_mpc(Doomed(model), make_planner("icem", make_problem(model), PlannerConfig(horizon=15), seed=0),
-                     max_steps=80)
+    planner = make_planner("icem", make_problem(model), PlannerConfig(horizon=15), seed=0)
+    result = run_mpc(Doomed(model), planner, max_steps=80)
     assert result.steps == 4 and result.failed_at == 4 and not result.success
 
 

@@ -167,10 +167,9 @@ def run_mpc(
     frozen: Array | None = None
     for t in range(max_steps):
         if success and stop_on_success and held > settle_steps:
-            if confirm is None or confirm():
+            if _confirmed(confirm, t):
                 break
             refused += 1
-            log.debug("step %d: success holds, but the system does not confirm it; planning on", t)
         t0 = time.perf_counter()
         action = planner.plan(system.get_state())
         planning_time += time.perf_counter() - t0
@@ -200,26 +199,25 @@ def run_mpc(
         if on_step is not None:
             on_step(t, info)
         if stop_on_success and failed is not None and failed():
-            failed_at = t + 1
-            success = False
+            failed_at, success = t + 1, False
             log.info("step %d: the run can no longer succeed; stopping", t + 1)
         if progress is not None:
-            elapsed = time.perf_counter() - start
-            progress(
-                MPCProgress(
-                    step=t + 1,
-                    max_steps=max_steps,
-                    best_return=info.best_return,
-                    rollouts_per_s=rollouts / max(planning_time, 1e-9),
-                    physics_steps_per_s=physics / max(planning_time, 1e-9),
-                    elapsed=elapsed,
-                    success=success,
-                )
-            )
+            busy = max(planning_time, 1e-9)
+            progress(MPCProgress(step=t + 1, max_steps=max_steps, best_return=info.best_return,
+                                 rollouts_per_s=rollouts / busy, physics_steps_per_s=physics / busy,
+                                 elapsed=time.perf_counter() - start, success=success))
         if failed_at is not None:
             break
     return _result(planner, actions, success, time.perf_counter() - start, planning_time, physics,
                    rollouts, best, history, first_success, refused, failed_at)
+
+
+def _confirmed(confirm: Callable[[], bool] | None, step: int) -> bool:
+    """Whether the system confirms the success it reports (always, without ``confirm_success``)."""
+    if confirm is None or confirm():
+        return True
+    log.debug("step %d: success holds, but the system does not confirm it; planning on", step)
+    return False
 
 
 def _result(planner: Planner, actions: list[Array], success: bool, wall: float, planning_time: float,

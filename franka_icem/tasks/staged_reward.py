@@ -158,7 +158,8 @@ class StagedRewardConfig:
             if not (np.isfinite(v) and v > 0):
                 raise ConfigError(f"StagedRewardConfig.{name} must be > 0, got {v!r}")
         for name in ("clearance", "clearance_weight", "open_weight", "hand_weight", "hand_clearance",
-                     "object_half_size", "finger_weight", "finger_clearance", "finger_free_radius", "push_weight", "push_height", "held_radius", "push_speed",
+                     "object_half_size", "finger_weight", "finger_clearance", "finger_free_radius",
+                     "push_weight", "push_height", "held_radius", "push_speed",
                      "obstacle_weight", "obstacle_clearance", "drop_weight", "drop_speed",
                      "grip_margin", "tumble_weight", "tumble_speed"):
             v = getattr(self, name)
