@@ -44,7 +44,7 @@ class MPCSystem(Protocol):
     ``run_mpc`` stops; False (e.g. the objects would not stay in place once the robot comes to
     rest) keeps it planning. It must leave the system as it found it. And ``failed() -> bool``,
     asked after every step: True means no later step can make the run a success (for the twin:
-    a contact rule was broken), and ``run_mpc`` stops there.
+    the hand housing broke its clearance), and ``run_mpc`` stops there.
     """
 
     def get_state(self) -> Array:
