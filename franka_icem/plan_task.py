@@ -19,7 +19,7 @@ import numpy as np
 from numpy.typing import NDArray
 
 from franka_icem.cartesian_plan import CartesianPlan
-from franka_icem.contact_rules import HandEvent, grasp_windows
+from franka_icem.contact_rules import CLEARANCE, HandEvent, grasp_windows
 from franka_icem.errors import ConfigError
 from franka_icem.planners import (
     PLANNER_NAMES,
@@ -338,8 +338,7 @@ class TwinRun:
         later step can make the run a twin success, so ``run_mpc`` stops there instead of
         planning on to the episode limit. (A finger touch is not final: a later grasp of the
         same object can make it the approach of that grasp.)"""
-        record = self.contacts.record()
-        return not record.exempt and record.distance < record.clearance
+        return not self.contacts.exempt and self.contacts.distance < CLEARANCE
 
     def verdict(self) -> ContactRecord:
         """The contact rules over everything stepped so far: the hand housing's clearance and the
