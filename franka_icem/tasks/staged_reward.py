@@ -227,8 +227,7 @@ def staged_reward(
         boxes = np.asarray(obstacles, dtype=np.float64).reshape(-1, 6)
         grow = np.array([cfg.obstacle_clearance, cfg.obstacle_clearance, 0.0])
         reach_out = boxes[:, 3:] + cfg.object_half_size + grow  # (m, 3)
-        gap = reach_out - np.abs(p[..., :, None, :] - boxes[:, :3])  # (..., n, m, 3)
-        overlap = np.maximum(0.0, gap).min(axis=-1)  # (..., n, m)
+        overlap = _box_overlap(p[..., :, None, :] - boxes[:, :3], reach_out)  # (..., n, m)
         total = total - cfg.obstacle_weight * np.sum(overlap, axis=(-2, -1))
     return np.asarray(total)
 
@@ -257,12 +256,17 @@ def finger_overlap(objects_pos: Array, tcp: Array, finger_width: Array,
     free = 1.0 - _sigmoid((cfg.finger_free_radius - np.linalg.norm(rel, axis=-1)) / cfg.gate_width)
     total = np.zeros(p.shape[:-2])
     for side in (-1.0, 1.0):
-        centre_y = side * (half_w + dy)  # (..., 1)
-        gap = np.stack([reach_out[0] - np.abs(rel[..., 0]),
-                        reach_out[1] - np.abs(rel[..., 1] - centre_y),
-                        reach_out[2] - np.abs(rel[..., 2] - dz)], axis=-1)
-        total = total + np.sum(np.maximum(0.0, gap).min(axis=-1) * free, axis=-1)
+        offset = rel.copy()  # object relative to this finger's box
+        offset[..., 1] -= side * (half_w + dy)
+        offset[..., 2] -= dz
+        total = total + np.sum(_box_overlap(offset, reach_out) * free, axis=-1)
     return total
+
+
+def _box_overlap(offset: Array, reach_out: Array) -> Array:
+    """Smallest per-axis overlap [m] of two axis-aligned boxes whose centres are ``offset``
+    (..., 3) apart and whose half extents sum to ``reach_out`` (3,); 0 when they are apart."""
+    return np.maximum(0.0, reach_out - np.abs(offset)).min(axis=-1)
 
 
 def transfer_penalty(
@@ -301,7 +305,7 @@ def transfer_penalty(
     if cfg.hand_weight > 0.0:
         hand = np.asarray(tcp)[..., None, :] + np.array([0.0, 0.0, cfg.hand_offset])
         reach_out = np.asarray(cfg.hand_half_extents) + cfg.object_half_size + cfg.hand_clearance
-        overlap = np.maximum(0.0, reach_out - np.abs(p - hand)).min(axis=-1)  # (..., n)
+        overlap = _box_overlap(p - hand, reach_out)  # (..., n)
         total = total + cfg.hand_weight * np.sum(overlap, axis=-1)
     if objects_linvel is not None and (cfg.push_weight > 0.0 or cfg.drop_weight > 0.0):
         v = np.asarray(objects_linvel, dtype=np.float64)
