@@ -9,7 +9,13 @@ Measures, in one run on the same twin scene and thread count:
 3. naive:   a per-candidate Python loop on one MjData (mj_setState, set ctrl, mj_step x 20, read
             qpos, reward), the pattern the batched rollout replaces.
 
-Usage: python benchmarks/bench_planner.py --task stack --steps 10 --threads 2
+The raw limit and the planner are measured in alternating rounds (``--rounds``, each a block of
+raw stepping, then ``--steps`` MPC steps), and the planner's share of the raw limit is reported
+per round and as the median over rounds: on a shared machine the raw rate itself drifts by
+10-20 % within minutes, so one raw block followed by one planner block measures the drift as much
+as the planner.
+
+Usage: python benchmarks/bench_planner.py --task stack --steps 8 --rounds 5 --threads 2
 """
 
 from __future__ import annotations
@@ -72,7 +78,8 @@ def bench_naive(env: TwinEnv, nsim: int, horizon: int, reward, repeats: int) -> 
 def main() -> None:
     parser = argparse.ArgumentParser(description=__doc__.splitlines()[0])
     parser.add_argument("--task", default="stack")
-    parser.add_argument("--steps", type=int, default=8, help="MPC steps measured")
+    parser.add_argument("--steps", type=int, default=8, help="MPC steps measured per round")
+    parser.add_argument("--rounds", type=int, default=5, help="alternating raw/planner rounds")
     parser.add_argument("--threads", type=int, default=2)
     parser.add_argument("--seed", type=int, default=0)
     parser.add_argument("--json", action="store_true")
@@ -87,35 +94,48 @@ def main() -> None:
     planner = make_planner("icem", problem, config, seed=args.seed)
     nsim = config.samples + int(config.elites * config.fraction_elites_reused) + 1
 
-    raw = bench_raw(env, nsim, config.horizon, args.threads, repeats=args.steps * config.iterations)
-    t_plan, steps = 0.0, 0
-    for _ in range(args.steps):
-        t0 = time.perf_counter()
-        action = planner.plan(env.get_state())
-        t_plan += time.perf_counter() - t0
-        assert planner.last is not None
-        steps += planner.last.physics_steps
-        env.step(action)
-    planner_rate = steps / t_plan
+    raws, rates, t_plan = [], [], 0.0
+    for _ in range(args.rounds):
+        repeats = args.steps * config.iterations
+        raws.append(bench_raw(env, nsim, config.horizon, args.threads, repeats=repeats))
+        t_round, steps = 0.0, 0
+        for _ in range(args.steps):
+            t0 = time.perf_counter()
+            action = planner.plan(env.get_state())
+            t_round += time.perf_counter() - t0
+            assert planner.last is not None
+            steps += planner.last.physics_steps
+            env.step(action)
+        rates.append(steps / t_round)
+        t_plan += t_round
+    shares = [p / r for p, r in zip(rates, raws, strict=True)]
     naive = bench_naive(env, nsim, config.horizon, problem.reward, repeats=1)
+    planner_rate = float(np.median(rates))
     result = {
         "task": args.task,
         "threads": args.threads,
         "population": nsim,
         "horizon": config.horizon,
         "substeps": env.substeps,
-        "raw_steps_per_s": raw,
+        "rounds": args.rounds,
+        "raw_steps_per_s": float(np.median(raws)),
         "planner_steps_per_s": planner_rate,
-        "planner_share_of_raw": planner_rate / raw,
+        "planner_share_of_raw": float(np.median(shares)),
+        "planner_share_min": min(shares),
+        "planner_share_max": max(shares),
+        "planner_share_per_round": shares,
         "naive_steps_per_s": naive,
         "planner_speedup_over_naive": planner_rate / naive,
-        "seconds_per_control_step": t_plan / args.steps,
+        "seconds_per_control_step": t_plan / (args.steps * args.rounds),
     }
     if args.json:
         print(json.dumps(result, indent=1))
     else:
         for k, v in result.items():
-            print(f"{k:28s} {v:,.3f}" if isinstance(v, float) else f"{k:28s} {v}")
+            if isinstance(v, list):
+                print(f"{k:28s} " + " ".join(f"{x:.3f}" for x in v))
+            else:
+                print(f"{k:28s} {v:,.3f}" if isinstance(v, float) else f"{k:28s} {v}")
 
 
 if __name__ == "__main__":

@@ -265,6 +265,8 @@ class TwinRun:
         self.applied: list[float] = []
         self.contacts = ContactMonitor(env.model, task.name, episode.n_objects)
         self.hand_events: list[HandEvent] = []
+        self.hold_start: int | None = None
+        """Step where the final hold at rest began (:meth:`come_to_rest`), None before."""
 
     def _objects(self) -> Array:
         s = self.env.state()
@@ -321,7 +323,7 @@ class TwinRun:
         records = (self.tcp, self.width, self.objects, self.applied, self.hand_events)
         lengths = [len(items) for items in records]
         monitor = self.contacts.snapshot()
-        last = self.last_action
+        last, hold = self.last_action, self.hold_start
         try:
             self.come_to_rest(self.rest_gripper(), self.rest_time)
             ok = self.is_success() and self.verdict().passed
@@ -330,11 +332,12 @@ class TwinRun:
             for items, n in zip(records, lengths, strict=True):
                 del items[n:]
             self.contacts.restore(monitor)
-            self.last_action = last
+            self.last_action, self.hold_start = last, hold
         return ok
 
     def failed(self) -> bool:
-        """Whether the hand housing came inside the clearance of an object it did not hold: no
+        """Whether the hand housing came inside the clearance of an object it did not hold, or
+        touched one it held: no
         later step can make the run a twin success, so ``run_mpc`` stops there instead of
         planning on to the episode limit. (A finger touch is not final: a later grasp of the
         same object can make it the approach of that grasp.)"""
@@ -343,7 +346,7 @@ class TwinRun:
     def verdict(self) -> ContactRecord:
         """The contact rules over everything stepped so far: the hand housing's clearance and the
         finger contacts, judged against the grasp windows of the run's hand calls."""
-        return self.contacts.record(grasp_windows(self.hand_events, len(self.applied)))
+        return self.contacts.record(grasp_windows(self.hand_events, len(self.applied), self.hold_start))
 
     def come_to_rest(self, gripper: float, rest_time: float) -> Array:
         """Hold still after the last planned step, as the FR3 does after the trajectory.
@@ -364,6 +367,7 @@ class TwinRun:
                 break
             self.step(action)
             steps.append(action)
+        self.hold_start = len(self.applied)
         for _ in range(int(np.ceil(rest_time / env.control_dt - 1e-9))):
             self.step(action)
             steps.append(action)

@@ -45,10 +45,16 @@ def test_housing_inside_the_clearance_of_a_block_fails_the_rule() -> None:
     rec = mon.record()
     assert not rec.passed and rec.step == 2 and rec.object_index == 0
     assert "below the 5 mm clearance" in rec.describe()
-    # a held object is not an obstacle of the hand that holds it
+    # a held object may come inside the clearance of the hand that holds it ...
     held = ContactMonitor(env.model, "stack", 2)
     held.update(env.data, 2, held=np.array([True, False]))
     assert held.record().passed
+    # ... but not touch its housing: the FR3 judge fails any housing-object contact (shelf2 seed
+    # 8: a held block slipped up between the fingers into the housing)
+    _place_hand(env, block + np.array([0.0, 0.0, -0.0134]))  # housing 2 mm into the block's top
+    assert held.update(env.data, 3, held=np.array([True, False])) == pytest.approx(-0.002, abs=5e-4)
+    rec = held.record()
+    assert not rec.passed and rec.step == 3 and rec.object_index == 0
 
 
 def test_a_finger_pushing_a_block_outside_a_grasp_fails_the_rule() -> None:
@@ -85,6 +91,11 @@ def test_grasp_windows_follow_the_replay_rule() -> None:
     assert grasp_windows([HandEvent(5, True, False, None)], 20) == []
     two = [HandEvent(5, True, False, 0), HandEvent(9, True, False, 1)]
     assert grasp_windows(two, 20) == [(0, 0, 9), (1, 5, 20)]
+    # with a final hold from step 80: the fingers must have left the last block they let go by
+    # then (the replay judges its settle time outside every window) ...
+    assert grasp_windows(events, 90, hold=80) == [(0, 0, 50), (1, 30, 79)]
+    # ... but a block still held at the end (no opening) may be touched throughout
+    assert grasp_windows(two, 20, hold=15) == [(0, 0, 9), (1, 5, 20)]
 
 
 @pytest.mark.parametrize("task", PUSHING_TASKS)

@@ -83,6 +83,55 @@ def test_sliding_an_object_over_the_table_is_penalised() -> None:
     assert cost(0.025, behind, c=StagedRewardConfig(push_weight=0.0)) == 0.0
 
 
+def test_a_gripped_block_is_set_down_slowly() -> None:
+    """Within ``setdown_height`` above its goal height a gripped block must not descend faster than
+    ``setdown_speed`` (shelf2 seed 3: a block landing on its board at 0.4 m/s slipped between the
+    fingers until the housing was 4.9 mm above it); higher up, or released, it may."""
+    cfg = StagedRewardConfig(drop_weight=0.0)  # this term alone (the drop term leaks 6 % here)
+    goal_z = GOALS[1, 2]
+
+    def cost(height: float, speed: float, width: float = 0.047, c: StagedRewardConfig = cfg) -> float:
+        objects = np.array([GOALS[0], [GOALS[1, 0], GOALS[1, 1], goal_z + height]])
+        tcp = objects[1]
+        v = np.array([[0.0, 0.0, 0.0], [0.0, 0.0, -speed]])
+        still = staged_reward(objects, tcp, np.array(width), GOALS, c, objects_linvel=np.zeros((2, 3)))
+        moving = staged_reward(objects, tcp, np.array(width), GOALS, c, objects_linvel=v)
+        return float(still - moving)
+
+    # 1 cm above its goal height at 0.4 m/s: e * (0.4 - 0.1) times the three gates (near the
+    # goal height, between the fingers, closed on the block: 94 % together)
+    assert 0.9 * cfg.setdown_weight * 0.3 < cost(0.01, 0.4) < cfg.setdown_weight * 0.3
+    assert cost(0.01, 0.08) == 0.0  # inside the dead band
+    assert cost(0.08, 0.4) < 1e-3 * cost(0.01, 0.4)  # lowered fast from high up: free
+    off = StagedRewardConfig(drop_weight=0.0, setdown_weight=0.0)
+    assert cost(0.01, 0.4, c=off) == pytest.approx(0.0, abs=1e-9)
+    # released (the fingers wide open: the closed gate's leak is sigmoid(-3) = 4.7 %), the drop
+    # term charges the fall instead
+    assert cost(0.01, 0.4, width=0.08) < 0.1 * cost(0.01, 0.4)
+
+
+def test_the_open_hand_rises_once_everything_is_placed() -> None:
+    """Once both blocks are placed and the hand is open, rising above the last block pays, up to
+    ``retreat_height`` (shelf2 seed 8: a pad left resting on the released block is unplanned
+    contact on the FR3); before that, or with the term off, it does not."""
+
+    cfg = StagedRewardConfig()
+
+    def reward(rise: float, objects: np.ndarray = GOALS, c: StagedRewardConfig = cfg) -> float:
+        tcp = objects[1] + np.array([0.0, 0.0, rise])
+        return float(staged_reward(objects, tcp, np.array(0.08), GOALS, c))
+
+    placed = (0.5 * (1.0 + np.tanh(0.5 * cfg.place_radius / cfg.gate_width))) ** 2  # both gates: 96 %
+    assert reward(0.03) - reward(0.0) == pytest.approx(cfg.retreat_weight * 0.03 * placed, rel=0.01)
+    # capped (the rest is the reach cost's 2 % weight left on the placed last block)
+    assert reward(0.08) == pytest.approx(reward(cfg.retreat_height), abs=2e-3)
+    # block 1 still 6 cm from its goal: the stage is open, rising pays nothing (only the reach cost)
+    away = GOALS + np.array([[0.0, 0.0, 0.0], [0.06, 0.0, 0.0]])
+    assert reward(0.03, objects=away) < reward(0.0, objects=away)
+    off = StagedRewardConfig(retreat_weight=0.0)
+    assert reward(0.03, c=off) <= reward(0.0, c=off)
+
+
 def test_dropping_an_object_is_penalised_setting_it_down_is_not() -> None:
     cfg = StagedRewardConfig()
     objects = np.array([[0.5, 0.0, 0.025], [0.5, 0.0, 0.09]])
@@ -97,11 +146,12 @@ def test_dropping_an_object_is_penalised_setting_it_down_is_not() -> None:
     # released (fingers wide open) while falling: q * (0.6 - 0.2), less the gate's 5 % leak
     assert cost(0.08) == pytest.approx(cfg.drop_weight * (0.6 - cfg.drop_speed), rel=0.05)
     # gripped (the twin's fingers hold a 5 cm block at 47 mm) and lowered fast: under 5 % of it
-    assert cost(0.047) < 0.05 * cost(0.08)
+    # (the set-down term, which charges exactly this near the goal height, switched off)
+    assert cost(0.047, c=StagedRewardConfig(setdown_weight=0.0)) < 0.05 * cost(0.08)
     # settling at 0.1 m/s after a release from rest on the support: inside the dead band
     assert cost(0.08, v=fall / 6.0) == 0.0
     assert cost(0.08, v=None) == 0.0
-    assert cost(0.08, c=StagedRewardConfig(drop_weight=0.0)) == 0.0
+    assert cost(0.08, c=StagedRewardConfig(drop_weight=0.0, setdown_weight=0.0)) == 0.0
 
 
 def test_objects_keep_clear_of_the_shelf_boards() -> None:

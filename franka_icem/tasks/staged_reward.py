@@ -11,6 +11,7 @@ For objects j = 0 .. n-1 with smooth gates ``g_j = prod_{i<j} sigmoid((r - d_i) 
     R = sum_j  g_j * (-d_j - c * clear_j)  +  (1 - g_j) * (-F)        progress of object j
       - sum_j  a_j * |p_tcp - p_j|                                      reach the active object
       + g_n * o * open                                                  release at the end
+      + g_n * u * open * clip(z_tcp - z_{n-1}, 0, h_r)                  and retreat from it
 
 * ``d_j``: distance of object j from its goal; ``F`` (``far_penalty``) is charged while object j's
   gate is closed, so placing an object always raises the reward (no cliff).
@@ -19,7 +20,9 @@ For objects j = 0 .. n-1 with smooth gates ``g_j = prod_{i<j} sigmoid((r - d_i) 
   be carried over the tower, not pushed into it.
 * ``a_j = g_j - g_{j+1}``: the active object's weight (the gates telescope, so the weights sum to
   one); ``open`` is the finger opening over the hand's stroke, rewarded once every object is in
-  place so the last object is released.
+  place so the last object is released. Then the open hand rises (``u``, up to ``h_r`` above the
+  last object), so the fingers leave the object they let go before the arm holds still: a pad
+  left resting on the released block is unplanned contact on the FR3 (shelf2 seed 8).
 * ``- h * sum_j overlap_j``: the hand body (not the fingers) must not touch any object, as on the
   FR3 where replay and the validator reject such contact: ``overlap_j`` is the smallest per-axis
   overlap of object j's box (grown by ``hand_clearance``) with the hand's collision box, zero when
@@ -47,6 +50,12 @@ For objects j = 0 .. n-1 with smooth gates ``g_j = prod_{i<j} sigmoid((r - d_i) 
   fingers and the FR3's hand do differently (stack seeds 0 and 2 landed on the tower in the twin
   and fell off it on the FR3 replay). The dead band ``v_d`` (0.2 m/s, a 2 mm fall) leaves
   releasing a block that rests on its support unpunished.
+* ``- e * sum_j max(0, -v_z_j - v_s) * grip_j * sigmoid((h_goal_j + h_s - z_j) / w)``: a gripped
+  object is set down slowly. Within ``h_s`` above its goal height it must not descend faster
+  than ``v_s``: a block that lands on its board at 0.4 m/s stops while the fingers go on down
+  (the twin's TCP brakes at 2.5 m/s^2, about 3 cm from 0.4 m/s), so the fingers slip down the
+  block and the housing ends 4.9 mm above it once the hand opens, inside the 5 mm clearance
+  (shelf2 seed 3 of the session-8 sweep; shelf1 seed 5 failed on the FR3 the same way).
 """
 
 from __future__ import annotations
@@ -84,6 +93,12 @@ class StagedRewardConfig:
             carried block knocks the lower one 35-65 mm off; stack seeds 5 and 9 of two sweeps).
         clearance_radius: r_xy [m], xy distance from the goal below which the object may descend.
         open_weight: o [-], weight of the finger opening once everything is placed.
+        retreat_weight: u [1/m], weight of the open hand's height above the last object once
+            everything is placed (0 switches the term off). 4: up to 0.2 at ``retreat_height``,
+            as much as opening the hand.
+        retreat_height: h_r [m], height of the TCP above the last object's centre beyond which
+            rising pays no more: 5 cm, where the open fingers' tips (14 mm below the TCP) are
+            above a 5 cm block.
         max_width: [m] hand stroke (normalises the opening).
         hand_weight: h [1/m], weight of the hand/object overlap (0 switches the term off).
         hand_offset: [m] centre of the hand's collision box above the TCP (TCP pointing down).
@@ -109,7 +124,10 @@ class StagedRewardConfig:
             between the fingers (being grasped or held), so its motion is no push.
         push_speed: v_0 [m/s], horizontal speed below which a sliding object costs nothing.
         obstacle_weight: b [1/m], weight of an object's overlap with the static boxes (0
-            switches the term off).
+            switches the term off). 100, as the hand term: at 20 a carried block cut the corner
+            of the shelf's higher board on its way down to the lower one (shelf2 seed 8), caught
+            on its edge, slipped up between the fingers into the housing and was pressed into
+            its board; the housing stayed 4.9 mm above it after the release.
         obstacle_clearance: [m] horizontal distance objects should keep from those boxes.
         drop_weight: q [s/m], weight of the downward speed of an object the fingers do not grip
             (0 switches the term off).
@@ -120,6 +138,12 @@ class StagedRewardConfig:
             it is not between the fingers (0 switches the term off).
         tumble_speed: [rad/s] angular speed below which a free object costs nothing (a block
             settling or nudged turns slower; a tipped one at 5-15 rad/s).
+        setdown_weight: e [s/m], weight of a gripped object's downward speed near its goal
+            height (0 switches the term off).
+        setdown_speed: v_s [m/s], downward speed below which setting an object down costs
+            nothing: 0.1 (4 mm a control step), from which the twin's TCP stops within 2 mm.
+        setdown_height: h_s [m], height above its goal height below which a gripped object is
+            being set down: the carry clearance, so the set-down is the last 3 cm.
     """
 
     place_radius: float = 0.02
@@ -129,6 +153,8 @@ class StagedRewardConfig:
     clearance_weight: float = 5.0
     clearance_radius: float = 0.02
     open_weight: float = 0.2
+    retreat_weight: float = 4.0
+    retreat_height: float = 0.05
     max_width: float = 0.08
     hand_weight: float = 100.0
     hand_offset: float = 0.0834
@@ -144,24 +170,29 @@ class StagedRewardConfig:
     push_height: float = 0.01
     held_radius: float = 0.02
     push_speed: float = 0.1
-    obstacle_weight: float = 20.0
+    obstacle_weight: float = 100.0
     obstacle_clearance: float = 0.01
     drop_weight: float = 4.0
     drop_speed: float = 0.2
     tumble_weight: float = 0.3
     tumble_speed: float = 1.0
     grip_margin: float = 0.015
+    setdown_weight: float = 20.0
+    setdown_speed: float = 0.1
+    setdown_height: float = 0.03
 
     def __post_init__(self) -> None:
         for name in ("place_radius", "gate_width", "far_penalty", "clearance_radius", "max_width"):
             v = getattr(self, name)
             if not (np.isfinite(v) and v > 0):
                 raise ConfigError(f"StagedRewardConfig.{name} must be > 0, got {v!r}")
-        for name in ("clearance", "clearance_weight", "open_weight", "hand_weight", "hand_clearance",
+        for name in ("clearance", "clearance_weight", "open_weight", "retreat_weight", "retreat_height",
+                     "hand_weight", "hand_clearance",
                      "object_half_size", "finger_weight", "finger_clearance", "finger_free_radius",
                      "push_weight", "push_height", "held_radius", "push_speed",
                      "obstacle_weight", "obstacle_clearance", "drop_weight", "drop_speed",
-                     "grip_margin", "tumble_weight", "tumble_speed"):
+                     "grip_margin", "tumble_weight", "tumble_speed", "setdown_weight",
+                     "setdown_speed", "setdown_height"):
             v = getattr(self, name)
             if not (np.isfinite(v) and v >= 0):
                 raise ConfigError(f"StagedRewardConfig.{name} must be >= 0, got {v!r}")
@@ -197,7 +228,8 @@ def staged_reward(
             (None: none).
 
     Returns:
-        (...,) reward (higher is better; at most ``open_weight``).
+        (...,) reward (higher is better; at most ``open_weight + retreat_weight *
+        retreat_height``).
     """
     cfg = config or StagedRewardConfig()
     p = np.asarray(objects_pos, dtype=np.float64)
@@ -220,6 +252,9 @@ def staged_reward(
     reach = np.linalg.norm(p - np.asarray(tcp)[..., None, :], axis=-1)
     opening = np.clip(np.asarray(finger_width) / cfg.max_width, 0.0, 1.0)
     total = np.sum(progress, axis=-1) - np.sum(active * reach, axis=-1) + cfg.open_weight * g_all * opening
+    if cfg.retreat_weight > 0.0:
+        rise = np.clip(np.asarray(tcp)[..., 2] - p[..., -1, 2], 0.0, cfg.retreat_height)
+        total = total + cfg.retreat_weight * g_all * opening * rise
     total = total - transfer_penalty(p, tcp, finger_width, cfg, objects_linvel, objects_angvel)
     if cfg.finger_weight > 0.0:
         total = total - cfg.finger_weight * finger_overlap(p, tcp, finger_width, cfg)
@@ -229,6 +264,11 @@ def staged_reward(
         reach_out = boxes[:, 3:] + cfg.object_half_size + grow  # (m, 3)
         overlap = _box_overlap(p[..., :, None, :] - boxes[:, :3], reach_out)  # (..., n, m)
         total = total - cfg.obstacle_weight * np.sum(overlap, axis=(-2, -1))
+    if cfg.setdown_weight > 0.0 and objects_linvel is not None:
+        v_down = -np.asarray(objects_linvel, dtype=np.float64)[..., 2]
+        near_goal = _sigmoid((g[:, 2] + cfg.setdown_height - p[..., 2]) / cfg.gate_width)
+        fast = np.maximum(0.0, v_down - cfg.setdown_speed) * near_goal * _gripped(p, tcp, finger_width, cfg)
+        total = total - cfg.setdown_weight * np.sum(fast, axis=-1)
     return np.asarray(total)
 
 
@@ -261,6 +301,17 @@ def finger_overlap(objects_pos: Array, tcp: Array, finger_width: Array,
         offset[..., 2] -= dz
         total = total + np.sum(_box_overlap(offset, reach_out) * free, axis=-1)
     return total
+
+
+def _gripped(objects_pos: Array, tcp: Array, finger_width: Array, cfg: StagedRewardConfig) -> Array:
+    """(..., n) soft indicator of the objects the fingers grip: between them (within
+    ``held_radius`` of the TCP) while they are open less than the object's width plus
+    ``grip_margin``."""
+    reach = np.linalg.norm(objects_pos - np.asarray(tcp)[..., None, :], axis=-1)
+    held = _sigmoid((cfg.held_radius - reach) / cfg.gate_width)
+    closed = _sigmoid((2.0 * cfg.object_half_size + cfg.grip_margin
+                       - np.asarray(finger_width)[..., None]) / cfg.gate_width)
+    return held * closed
 
 
 def _box_overlap(offset: Array, reach_out: Array) -> Array:
@@ -316,10 +367,9 @@ def transfer_penalty(
             slide = fast * low * (1.0 - held)  # (..., n)
             total = total + cfg.push_weight * np.sum(slide, axis=-1)
         if cfg.drop_weight > 0.0:
-            closed = _sigmoid((2.0 * cfg.object_half_size + cfg.grip_margin
-                               - np.asarray(finger_width)[..., None]) / cfg.gate_width)
             falling = np.maximum(0.0, -v[..., 2] - cfg.drop_speed)
-            total = total + cfg.drop_weight * np.sum(falling * (1.0 - held * closed), axis=-1)
+            grip = _gripped(p, tcp, finger_width, cfg)
+            total = total + cfg.drop_weight * np.sum(falling * (1.0 - grip), axis=-1)
     if objects_angvel is not None and cfg.tumble_weight > 0.0:
         spin = np.linalg.norm(np.asarray(objects_angvel, dtype=np.float64), axis=-1)
         free = 1.0 - _sigmoid((cfg.held_radius - reach) / cfg.gate_width)
