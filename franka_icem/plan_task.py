@@ -38,6 +38,7 @@ from franka_icem.planners.config import MAX_EPISODE_STEPS
 from franka_icem.planners.mpc import MPCResult
 from franka_icem.planners.transfer import workspace_hash
 from franka_icem.tasks import Episode, Task, check_task_name, get_task
+from franka_icem.tasks.base import object_distances
 from franka_icem.tasks.sampling import check_seed
 from franka_icem.twin.config import TwinConfig, default_twin, load_twin
 from franka_icem.twin.contact_monitor import ContactMonitor, ContactRecord
@@ -70,6 +71,8 @@ class TaskDefaults:
         transfer_from: upstream library (task name) for ``icem-tl``, else None.
         config: planner settings.
         max_steps: episode limit [control steps] (None: the task's episode length).
+        success_margin: [m] MPC stops only on a success whose objects are within the success
+            threshold less this (:attr:`TaskPlanConfig.success_margin`).
     """
 
     planner: str
@@ -77,6 +80,7 @@ class TaskDefaults:
     transfer_from: str | None
     config: PlannerConfig
     max_steps: int | None = None
+    success_margin: float = 0.0
 
 
 TASK_DEFAULTS: dict[str, TaskDefaults] = {
@@ -86,11 +90,14 @@ TASK_DEFAULTS: dict[str, TaskDefaults] = {
     "push": TaskDefaults("icem", "flat", None, PlannerConfig(robust_trials=4)),
     # slide is chaotic: a 1 mm shift of the puck moves where it stops by 2-62 mm
     "slide": TaskDefaults("icem-tl", "dense", "push", PlannerConfig(elites=10, robust_trials=4)),
-    "pick_and_place": TaskDefaults("icem", "careful", None, PlannerConfig()),
-    "stack": TaskDefaults("icem-tl", "staged", "pick_and_place", PlannerConfig(elites=20), 250),
-    "stack3": TaskDefaults("icem-tl", "staged", "pick_and_place", PlannerConfig(elites=20), 400),
-    "shelf1": TaskDefaults("icem", "staged", None, PlannerConfig(elites=20), 250),
-    "shelf2": TaskDefaults("icem-tl", "staged", "shelf1", PlannerConfig(elites=20), 400),
+    # the grasping tasks stop 10 mm inside the 50 mm threshold: a block carried to the edge of it
+    # lands a few mm elsewhere on the FR3 (pick_and_place seed 1: 49.9 mm in the twin, 55.3 mm on
+    # the FR3). The pushing tasks and reach keep 0: their rows ran without it (not measured).
+    "pick_and_place": TaskDefaults("icem", "careful", None, PlannerConfig(), success_margin=0.01),
+    "stack": TaskDefaults("icem-tl", "staged", "pick_and_place", PlannerConfig(elites=20), 250, 0.01),
+    "stack3": TaskDefaults("icem-tl", "staged", "pick_and_place", PlannerConfig(elites=20), 400, 0.01),
+    "shelf1": TaskDefaults("icem", "staged", None, PlannerConfig(elites=20), 250, 0.01),
+    "shelf2": TaskDefaults("icem-tl", "staged", "shelf1", PlannerConfig(elites=20), 400, 0.01),
 }
 """Per-task defaults (the paper: iCEM+TL with the redesigned reward for Stack and Shelf).
 
@@ -126,6 +133,11 @@ class TaskPlanConfig:
             last planned step.
         planner_seed: seed of the planner's random numbers (None: ``seed``); another planner
             seed is another plan for the same episode.
+        success_margin: [m] with ``rest_time`` > 0, MPC stops only on a success whose objects
+            lie within the task's success threshold less this margin once at rest, so a plan
+            does not end at the edge of the threshold, where the FR3's few millimetres of
+            difference decide (None: the task's default, 10 mm for the grasping tasks, 0 for
+            reach, push and slide). The plan's own success is the task's test as before.
     """
 
     task: str
@@ -140,6 +152,7 @@ class TaskPlanConfig:
     settle_steps: int = 5
     rest_time: float = 0.5
     planner_seed: int | None = None
+    success_margin: float | None = None
 
     def resolved(self) -> TaskPlanConfig:
         """A copy with every None replaced by the task's default (validated)."""
@@ -163,6 +176,9 @@ class TaskPlanConfig:
         if self.max_steps is not None and not 1 <= self.max_steps <= MAX_EPISODE_STEPS:
             raise ConfigError(f"max_steps must be >= 1 and <= {MAX_EPISODE_STEPS} [control steps], "
                               f"got {self.max_steps}")
+        margin = self.success_margin if self.success_margin is not None else d.success_margin
+        if not (np.isfinite(margin) and 0.0 <= margin < 0.05):
+            raise ConfigError(f"success_margin must be in [0, 0.05) m, got {margin!r}")
         check_seed(self.seed, "seed")
         if self.planner_seed is not None:
             check_seed(self.planner_seed, "planner_seed")
@@ -179,6 +195,7 @@ class TaskPlanConfig:
             settle_steps=self.settle_steps,
             rest_time=self.rest_time,
             planner_seed=self.planner_seed,
+            success_margin=margin,
         )
 
 
@@ -255,9 +272,11 @@ class TwinRun:
         episode: the episode being planned.
     """
 
-    def __init__(self, env: TwinEnv, task: Task, episode: Episode, rest_time: float = 0.0) -> None:
+    def __init__(self, env: TwinEnv, task: Task, episode: Episode, rest_time: float = 0.0,
+                 success_margin: float = 0.0) -> None:
         self.env, self.task, self.episode = env, task, episode
         self.rest_time = rest_time
+        self.success_margin = success_margin
         self.last_action: Array | None = None
         self.tcp: list[Array] = [env.tcp.copy()]
         self.width: list[float] = [env.finger_width]
@@ -315,7 +334,8 @@ class TwinRun:
         planned step (:meth:`come_to_rest` for ``rest_time``), applies the success test and the
         contact rules, and restores the twin and the records exactly (``run_mpc`` asks this
         before it stops, so MPC plans on instead of stopping on a state that fails once the
-        robot stops: a block that tips off the tower, a contact while braking)."""
+        robot stops: a block that tips off the tower, a contact while braking, or a block at
+        rest but outside the threshold less ``success_margin``)."""
         if self.rest_time <= 0.0:
             return True
         env = self.env
@@ -326,7 +346,7 @@ class TwinRun:
         last, hold = self.last_action, self.hold_start
         try:
             self.come_to_rest(self.rest_gripper(), self.rest_time)
-            ok = self.is_success() and self.verdict().passed
+            ok = self.is_success() and self._inside_margin() and self.verdict().passed
         finally:
             env.set_state(state)
             for items, n in zip(records, lengths, strict=True):
@@ -334,6 +354,13 @@ class TwinRun:
             self.contacts.restore(monitor)
             self.last_action, self.hold_start = last, hold
         return ok
+
+    def _inside_margin(self) -> bool:
+        """Every object within the success threshold less ``success_margin`` of its goal."""
+        if self.success_margin <= 0.0 or self.episode.n_objects == 0:
+            return True
+        errors = object_distances(self.env.state(), self.episode.goals)
+        return bool(np.all(errors <= self.task.success_config.threshold - self.success_margin))
 
     def failed(self) -> bool:
         """Whether the hand housing came inside the clearance of an object it did not hold, or
@@ -433,7 +460,7 @@ def plan_task(
         seed=req.seed if req.planner_seed is None else req.planner_seed,
         library=library, episode_length=max_steps
     )
-    system = TwinRun(env, task, episode, rest_time=req.rest_time)
+    system = TwinRun(env, task, episode, rest_time=req.rest_time, success_margin=req.success_margin or 0.0)
     recorder = TransferRecorder() if req.record_transfer else None
     log.info("planning %s with %s (%s reward), seed %d", req.task, req.planner, req.reward, req.seed)
     t0 = time.perf_counter()
@@ -544,6 +571,7 @@ def _plan_metadata(
         "episode": episode.to_dict(),
         "steps": result.steps,
         "rest_steps": int(tail.shape[0]),
+        "success_margin": req.success_margin,
         "success_before_rest": result.success,
         "unconfirmed_stops": result.unconfirmed_stops,
         "failed_at": result.failed_at,

@@ -2,6 +2,8 @@
 
 from __future__ import annotations
 
+import dataclasses
+
 import mujoco
 import numpy as np
 import pytest
@@ -182,3 +184,36 @@ def test_confirm_success_judges_at_rest_and_restores_the_twin() -> None:
     assert not twin.confirm_success()
     np.testing.assert_array_equal(env.get_state(), state)
     assert twin.is_success()
+
+
+def test_confirm_success_keeps_a_margin_inside_the_threshold() -> None:
+    """With ``success_margin`` MPC stops only when every object lies within the threshold less
+    the margin once at rest (pick_and_place seed 1 stopped 49.9 mm from its goal in the twin and
+    ended 55.3 mm off on the FR3); the plan's own success test is unchanged."""
+    from franka_icem.plan_task import TASK_DEFAULTS, TaskPlanConfig, TwinRun
+    from franka_icem.tasks import get_task
+
+    env = TwinEnv(default_twin("pick_and_place"))
+    episode = env.reset(0)
+    task = get_task("pick_and_place")
+    d = env.data
+
+    def place(offset: float) -> None:  # the block on the table, `offset` from its goal in xy
+        goal = episode.goals[0]
+        d.qpos[env.object_qpos_idx[0, :3]] = [goal[0] + offset, goal[1], 0.025]
+        d.qvel[:] = 0.0
+        mujoco.mj_forward(env.model, d)
+
+    goals = episode.goals.copy()
+    goals[0, 2] = 0.025  # a goal on the table, so the block at rest can sit beside it
+    episode = dataclasses.replace(episode, goals=goals)
+    for offset, confirmed in ((0.045, False), (0.035, True)):
+        place(offset)
+        twin = TwinRun(env, task, episode, rest_time=0.5, success_margin=0.01)
+        assert twin.is_success()  # inside the 50 mm threshold either way
+        assert twin.confirm_success() is confirmed
+    place(0.045)
+    assert TwinRun(env, task, episode, rest_time=0.5).confirm_success()  # no margin: 45 mm passes
+    assert TASK_DEFAULTS["stack"].success_margin == 0.01
+    assert TaskPlanConfig(task="shelf2").resolved().success_margin == 0.01
+    assert TaskPlanConfig(task="push").resolved().success_margin == 0.0
