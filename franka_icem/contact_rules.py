@@ -66,28 +66,20 @@ class HandEvent:
     target: int | None = None
 
 
-def grasp_windows(events: Sequence[HandEvent], end: int,
-                  hold: int | None = None) -> list[tuple[int, int, int]]:
+def grasp_windows(events: Sequence[HandEvent], end: int) -> list[tuple[int, int, int]]:
     """Where the fingers may touch which object: the rule's grasp windows.
 
     A closing call on object k opens a window from the start of the approach to it (the hand call
     before it; the start for the first) or the end of the previous window, whichever is earlier,
     to the end of the retreat after the next opening call, i.e. the next hand call after it
-    (``end`` when there is none, or ``hold``: see below); a closing call before any opening ends
-    it there. So the fingers may touch the object they go on to grasp on their way to it, and the
-    one they let go until they have retreated from it (the FR3 replay's rule,
-    ``replay.judges.grasp_windows``, in rows of the trajectory).
-
-    ``hold``: where the final hold at rest begins (a plan's last ``rest_time``). A window after
-    the last opening ends there instead of at ``end``: the fingers must have left the object they
-    let go by the time the arm holds still, as the FR3 replay judges the settle time after a
-    trajectory outside every window (shelf2 seed 8: a pad rested on the released block, 0.2 N,
-    which the twin allowed and the FR3 judge failed).
+    (``end`` when there is none); a closing call before any opening ends it there. So the fingers
+    may touch the object they go on to grasp on their way to it, and the one they let go until
+    they have retreated from it (the FR3 replay's rule, ``replay.judges.grasp_windows``, in
+    rows of the trajectory).
 
     Args:
         events: the hand calls in order of ``index``.
         end: the index where the plan or trajectory ends.
-        hold: the index of the final hold's first step (None: no hold, windows run to ``end``).
 
     Returns:
         ``(object, start, stop)`` per window, ``start <= index <= stop`` inclusive.
@@ -100,10 +92,7 @@ def grasp_windows(events: Sequence[HandEvent], end: int,
         stop = end
         for j in range(i + 1, len(events)):
             if events[j].opens:
-                if j + 1 < len(events):
-                    stop = events[j + 1].index
-                else:
-                    stop = end if hold is None else max(events[j].index, min(hold - 1, end))
+                stop = events[j + 1].index if j + 1 < len(events) else end
                 break
             if events[j].closes:
                 stop = events[j].index

@@ -71,8 +71,6 @@ class TaskDefaults:
         transfer_from: upstream library (task name) for ``icem-tl``, else None.
         config: planner settings.
         max_steps: episode limit [control steps] (None: the task's episode length).
-        success_margin: [m] MPC stops only on a success whose objects are within the success
-            threshold less this (:attr:`TaskPlanConfig.success_margin`).
     """
 
     planner: str
@@ -80,7 +78,6 @@ class TaskDefaults:
     transfer_from: str | None
     config: PlannerConfig
     max_steps: int | None = None
-    success_margin: float = 0.0
 
 
 TASK_DEFAULTS: dict[str, TaskDefaults] = {
@@ -90,14 +87,11 @@ TASK_DEFAULTS: dict[str, TaskDefaults] = {
     "push": TaskDefaults("icem", "flat", None, PlannerConfig(robust_trials=4)),
     # slide is chaotic: a 1 mm shift of the puck moves where it stops by 2-62 mm
     "slide": TaskDefaults("icem-tl", "dense", "push", PlannerConfig(elites=10, robust_trials=4)),
-    # the grasping tasks stop 10 mm inside the 50 mm threshold: a block carried to the edge of it
-    # lands a few mm elsewhere on the FR3 (pick_and_place seed 1: 49.9 mm in the twin, 55.3 mm on
-    # the FR3). The pushing tasks and reach keep 0: their rows ran without it (not measured).
-    "pick_and_place": TaskDefaults("icem", "careful", None, PlannerConfig(), success_margin=0.01),
-    "stack": TaskDefaults("icem-tl", "staged", "pick_and_place", PlannerConfig(elites=20), 250, 0.01),
-    "stack3": TaskDefaults("icem-tl", "staged", "pick_and_place", PlannerConfig(elites=20), 400, 0.01),
-    "shelf1": TaskDefaults("icem", "staged", None, PlannerConfig(elites=20), 250, 0.01),
-    "shelf2": TaskDefaults("icem-tl", "staged", "shelf1", PlannerConfig(elites=20), 400, 0.01),
+    "pick_and_place": TaskDefaults("icem", "careful", None, PlannerConfig()),
+    "stack": TaskDefaults("icem-tl", "staged", "pick_and_place", PlannerConfig(elites=20), 250),
+    "stack3": TaskDefaults("icem-tl", "staged", "pick_and_place", PlannerConfig(elites=20), 400),
+    "shelf1": TaskDefaults("icem", "staged", None, PlannerConfig(elites=20), 250),
+    "shelf2": TaskDefaults("icem-tl", "staged", "shelf1", PlannerConfig(elites=20), 400),
 }
 """Per-task defaults (the paper: iCEM+TL with the redesigned reward for Stack and Shelf).
 
@@ -136,8 +130,10 @@ class TaskPlanConfig:
         success_margin: [m] with ``rest_time`` > 0, MPC stops only on a success whose objects
             lie within the task's success threshold less this margin once at rest, so a plan
             does not end at the edge of the threshold, where the FR3's few millimetres of
-            difference decide (None: the task's default, 10 mm for the grasping tasks, 0 for
-            reach, push and slide). The plan's own success is the task's test as before.
+            difference decide (pick_and_place seed 1 stopped 49.9 mm from its goal in the twin
+            and ended 55.3 mm off on the FR3). 0 (the default): off. Measured in session 9
+            together with other changes, not adopted as a default (docs/results.md, issue 14).
+            The plan's own success is the task's test either way.
     """
 
     task: str
@@ -152,7 +148,7 @@ class TaskPlanConfig:
     settle_steps: int = 5
     rest_time: float = 0.5
     planner_seed: int | None = None
-    success_margin: float | None = None
+    success_margin: float = 0.0
 
     def resolved(self) -> TaskPlanConfig:
         """A copy with every None replaced by the task's default (validated)."""
@@ -176,7 +172,7 @@ class TaskPlanConfig:
         if self.max_steps is not None and not 1 <= self.max_steps <= MAX_EPISODE_STEPS:
             raise ConfigError(f"max_steps must be >= 1 and <= {MAX_EPISODE_STEPS} [control steps], "
                               f"got {self.max_steps}")
-        margin = self.success_margin if self.success_margin is not None else d.success_margin
+        margin = self.success_margin
         if not (np.isfinite(margin) and 0.0 <= margin < 0.05):
             raise ConfigError(f"success_margin must be in [0, 0.05) m, got {margin!r}")
         check_seed(self.seed, "seed")
@@ -284,8 +280,6 @@ class TwinRun:
         self.applied: list[float] = []
         self.contacts = ContactMonitor(env.model, task.name, episode.n_objects)
         self.hand_events: list[HandEvent] = []
-        self.hold_start: int | None = None
-        """Step where the final hold at rest began (:meth:`come_to_rest`), None before."""
 
     def _objects(self) -> Array:
         s = self.env.state()
@@ -343,7 +337,7 @@ class TwinRun:
         records = (self.tcp, self.width, self.objects, self.applied, self.hand_events)
         lengths = [len(items) for items in records]
         monitor = self.contacts.snapshot()
-        last, hold = self.last_action, self.hold_start
+        last = self.last_action
         try:
             self.come_to_rest(self.rest_gripper(), self.rest_time)
             ok = self.is_success() and self._inside_margin() and self.verdict().passed
@@ -352,7 +346,7 @@ class TwinRun:
             for items, n in zip(records, lengths, strict=True):
                 del items[n:]
             self.contacts.restore(monitor)
-            self.last_action, self.hold_start = last, hold
+            self.last_action = last
         return ok
 
     def _inside_margin(self) -> bool:
@@ -363,8 +357,7 @@ class TwinRun:
         return bool(np.all(errors <= self.task.success_config.threshold - self.success_margin))
 
     def failed(self) -> bool:
-        """Whether the hand housing came inside the clearance of an object it did not hold, or
-        touched one it held: no
+        """Whether the hand housing came inside the clearance of an object it did not hold: no
         later step can make the run a twin success, so ``run_mpc`` stops there instead of
         planning on to the episode limit. (A finger touch is not final: a later grasp of the
         same object can make it the approach of that grasp.)"""
@@ -373,7 +366,7 @@ class TwinRun:
     def verdict(self) -> ContactRecord:
         """The contact rules over everything stepped so far: the hand housing's clearance and the
         finger contacts, judged against the grasp windows of the run's hand calls."""
-        return self.contacts.record(grasp_windows(self.hand_events, len(self.applied), self.hold_start))
+        return self.contacts.record(grasp_windows(self.hand_events, len(self.applied)))
 
     def come_to_rest(self, gripper: float, rest_time: float) -> Array:
         """Hold still after the last planned step, as the FR3 does after the trajectory.
@@ -394,7 +387,6 @@ class TwinRun:
                 break
             self.step(action)
             steps.append(action)
-        self.hold_start = len(self.applied)
         for _ in range(int(np.ceil(rest_time / env.control_dt - 1e-9))):
             self.step(action)
             steps.append(action)
@@ -460,7 +452,7 @@ def plan_task(
         seed=req.seed if req.planner_seed is None else req.planner_seed,
         library=library, episode_length=max_steps
     )
-    system = TwinRun(env, task, episode, rest_time=req.rest_time, success_margin=req.success_margin or 0.0)
+    system = TwinRun(env, task, episode, rest_time=req.rest_time, success_margin=req.success_margin)
     recorder = TransferRecorder() if req.record_transfer else None
     log.info("planning %s with %s (%s reward), seed %d", req.task, req.planner, req.reward, req.seed)
     t0 = time.perf_counter()

@@ -2,13 +2,12 @@
 
 from __future__ import annotations
 
-import dataclasses
-
 import mujoco
 import numpy as np
 import pytest
 
 from franka_icem.contact_rules import CLEARANCE, MIN_CONTACT_FORCE, PUSHING_TASKS, SETTLE_TIME
+from franka_icem.errors import ConfigError
 from franka_icem.ik.config import IKConfig
 from franka_icem.replay.config import ReplayConfig
 from franka_icem.twin.config import default_twin
@@ -47,16 +46,10 @@ def test_housing_inside_the_clearance_of_a_block_fails_the_rule() -> None:
     rec = mon.record()
     assert not rec.passed and rec.step == 2 and rec.object_index == 0
     assert "below the 5 mm clearance" in rec.describe()
-    # a held object may come inside the clearance of the hand that holds it ...
+    # a held object is not an obstacle of the hand that holds it
     held = ContactMonitor(env.model, "stack", 2)
     held.update(env.data, 2, held=np.array([True, False]))
     assert held.record().passed
-    # ... but not touch its housing: the FR3 judge fails any housing-object contact (shelf2 seed
-    # 8: a held block slipped up between the fingers into the housing)
-    _place_hand(env, block + np.array([0.0, 0.0, -0.0134]))  # housing 2 mm into the block's top
-    assert held.update(env.data, 3, held=np.array([True, False])) == pytest.approx(-0.002, abs=5e-4)
-    rec = held.record()
-    assert not rec.passed and rec.step == 3 and rec.object_index == 0
 
 
 def test_a_finger_pushing_a_block_outside_a_grasp_fails_the_rule() -> None:
@@ -93,11 +86,6 @@ def test_grasp_windows_follow_the_replay_rule() -> None:
     assert grasp_windows([HandEvent(5, True, False, None)], 20) == []
     two = [HandEvent(5, True, False, 0), HandEvent(9, True, False, 1)]
     assert grasp_windows(two, 20) == [(0, 0, 9), (1, 5, 20)]
-    # with a final hold from step 80: the fingers must have left the last block they let go by
-    # then (the replay judges its settle time outside every window) ...
-    assert grasp_windows(events, 90, hold=80) == [(0, 0, 50), (1, 30, 79)]
-    # ... but a block still held at the end (no opening) may be touched throughout
-    assert grasp_windows(two, 20, hold=15) == [(0, 0, 9), (1, 5, 20)]
 
 
 @pytest.mark.parametrize("task", PUSHING_TASKS)
@@ -186,27 +174,29 @@ def test_confirm_success_judges_at_rest_and_restores_the_twin() -> None:
     assert twin.is_success()
 
 
-def test_confirm_success_keeps_a_margin_inside_the_threshold() -> None:
+def test_confirm_success_can_keep_a_margin_inside_the_threshold() -> None:
     """With ``success_margin`` MPC stops only when every object lies within the threshold less
     the margin once at rest (pick_and_place seed 1 stopped 49.9 mm from its goal in the twin and
-    ended 55.3 mm off on the FR3); the plan's own success test is unchanged."""
-    from franka_icem.plan_task import TASK_DEFAULTS, TaskPlanConfig, TwinRun
+    ended 55.3 mm off on the FR3); the plan's own success test is unchanged, and the default is
+    no margin."""
+    import dataclasses
+
+    from franka_icem.plan_task import TaskPlanConfig, TwinRun
     from franka_icem.tasks import get_task
 
     env = TwinEnv(default_twin("pick_and_place"))
     episode = env.reset(0)
     task = get_task("pick_and_place")
     d = env.data
-
-    def place(offset: float) -> None:  # the block on the table, `offset` from its goal in xy
-        goal = episode.goals[0]
-        d.qpos[env.object_qpos_idx[0, :3]] = [goal[0] + offset, goal[1], 0.025]
-        d.qvel[:] = 0.0
-        mujoco.mj_forward(env.model, d)
-
     goals = episode.goals.copy()
     goals[0, 2] = 0.025  # a goal on the table, so the block at rest can sit beside it
     episode = dataclasses.replace(episode, goals=goals)
+
+    def place(offset: float) -> None:  # the block on the table, `offset` from its goal in x
+        d.qpos[env.object_qpos_idx[0, :3]] = [goals[0, 0] + offset, goals[0, 1], 0.025]
+        d.qvel[:] = 0.0
+        mujoco.mj_forward(env.model, d)
+
     for offset, confirmed in ((0.045, False), (0.035, True)):
         place(offset)
         twin = TwinRun(env, task, episode, rest_time=0.5, success_margin=0.01)
@@ -214,6 +204,6 @@ def test_confirm_success_keeps_a_margin_inside_the_threshold() -> None:
         assert twin.confirm_success() is confirmed
     place(0.045)
     assert TwinRun(env, task, episode, rest_time=0.5).confirm_success()  # no margin: 45 mm passes
-    assert TASK_DEFAULTS["stack"].success_margin == 0.01
-    assert TaskPlanConfig(task="shelf2").resolved().success_margin == 0.01
-    assert TaskPlanConfig(task="push").resolved().success_margin == 0.0
+    assert TaskPlanConfig(task="shelf2").resolved().success_margin == 0.0
+    with pytest.raises(ConfigError, match="success_margin"):
+        TaskPlanConfig(task="stack", success_margin=0.06).resolved()

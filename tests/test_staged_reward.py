@@ -87,7 +87,8 @@ def test_a_gripped_block_is_set_down_slowly() -> None:
     """Within ``setdown_height`` above its goal height a gripped block must not descend faster than
     ``setdown_speed`` (shelf2 seed 3: a block landing on its board at 0.4 m/s slipped between the
     fingers until the housing was 4.9 mm above it); higher up, or released, it may."""
-    cfg = StagedRewardConfig(drop_weight=0.0)  # this term alone (the drop term leaks 6 % here)
+    # the term alone (the drop term leaks 6 % here), at the weight session 9 measured (off by default)
+    cfg = StagedRewardConfig(drop_weight=0.0, setdown_weight=20.0)
     goal_z = GOALS[1, 2]
 
     def cost(height: float, speed: float, width: float = 0.047, c: StagedRewardConfig = cfg) -> float:
@@ -103,7 +104,7 @@ def test_a_gripped_block_is_set_down_slowly() -> None:
     assert 0.9 * cfg.setdown_weight * 0.3 < cost(0.01, 0.4) < cfg.setdown_weight * 0.3
     assert cost(0.01, 0.08) == 0.0  # inside the dead band
     assert cost(0.08, 0.4) < 1e-3 * cost(0.01, 0.4)  # lowered fast from high up: free
-    off = StagedRewardConfig(drop_weight=0.0, setdown_weight=0.0)
+    off = StagedRewardConfig(drop_weight=0.0)  # the default: no set-down term
     assert cost(0.01, 0.4, c=off) == pytest.approx(0.0, abs=1e-9)
     # released (the fingers wide open: the closed gate's leak is sigmoid(-3) = 4.7 %), the drop
     # term charges the fall instead
@@ -113,9 +114,9 @@ def test_a_gripped_block_is_set_down_slowly() -> None:
 def test_the_open_hand_rises_once_everything_is_placed() -> None:
     """Once both blocks are placed and the hand is open, rising above the last block pays, up to
     ``retreat_height`` (shelf2 seed 8: a pad left resting on the released block is unplanned
-    contact on the FR3); before that, or with the term off, it does not."""
+    contact on the FR3); before that, or with the term off (the default), it does not."""
 
-    cfg = StagedRewardConfig()
+    cfg = StagedRewardConfig(retreat_weight=4.0)
 
     def reward(rise: float, objects: np.ndarray = GOALS, c: StagedRewardConfig = cfg) -> float:
         tcp = objects[1] + np.array([0.0, 0.0, rise])
@@ -128,7 +129,7 @@ def test_the_open_hand_rises_once_everything_is_placed() -> None:
     # block 1 still 6 cm from its goal: the stage is open, rising pays nothing (only the reach cost)
     away = GOALS + np.array([[0.0, 0.0, 0.0], [0.06, 0.0, 0.0]])
     assert reward(0.03, objects=away) < reward(0.0, objects=away)
-    off = StagedRewardConfig(retreat_weight=0.0)
+    off = StagedRewardConfig()
     assert reward(0.03, c=off) <= reward(0.0, c=off)
 
 

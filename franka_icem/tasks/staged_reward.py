@@ -20,9 +20,10 @@ For objects j = 0 .. n-1 with smooth gates ``g_j = prod_{i<j} sigmoid((r - d_i) 
   be carried over the tower, not pushed into it.
 * ``a_j = g_j - g_{j+1}``: the active object's weight (the gates telescope, so the weights sum to
   one); ``open`` is the finger opening over the hand's stroke, rewarded once every object is in
-  place so the last object is released. Then the open hand rises (``u``, up to ``h_r`` above the
-  last object), so the fingers leave the object they let go before the arm holds still: a pad
-  left resting on the released block is unplanned contact on the FR3 (shelf2 seed 8).
+  place so the last object is released. Optionally (``u`` > 0, off by default) the open hand
+  then rises, up to ``h_r`` above the last object, so the fingers leave the object they let go
+  before the arm holds still: a pad left resting on the released block is unplanned contact on
+  the FR3 (shelf2 seed 8).
 * ``- h * sum_j overlap_j``: the hand body (not the fingers) must not touch any object, as on the
   FR3 where replay and the validator reject such contact: ``overlap_j`` is the smallest per-axis
   overlap of object j's box (grown by ``hand_clearance``) with the hand's collision box, zero when
@@ -50,7 +51,8 @@ For objects j = 0 .. n-1 with smooth gates ``g_j = prod_{i<j} sigmoid((r - d_i) 
   fingers and the FR3's hand do differently (stack seeds 0 and 2 landed on the tower in the twin
   and fell off it on the FR3 replay). The dead band ``v_d`` (0.2 m/s, a 2 mm fall) leaves
   releasing a block that rests on its support unpunished.
-* ``- e * sum_j max(0, -v_z_j - v_s) * grip_j * sigmoid((h_goal_j + h_s - z_j) / w)``: a gripped
+* (off by default, see ``setdown_weight``)
+  ``- e * sum_j max(0, -v_z_j - v_s) * grip_j * sigmoid((h_goal_j + h_s - z_j) / w)``: a gripped
   object is set down slowly. Within ``h_s`` above its goal height it must not descend faster
   than ``v_s``: a block that lands on its board at 0.4 m/s stops while the fingers go on down
   (the twin's TCP brakes at 2.5 m/s^2, about 3 cm from 0.4 m/s), so the fingers slip down the
@@ -94,8 +96,8 @@ class StagedRewardConfig:
         clearance_radius: r_xy [m], xy distance from the goal below which the object may descend.
         open_weight: o [-], weight of the finger opening once everything is placed.
         retreat_weight: u [1/m], weight of the open hand's height above the last object once
-            everything is placed (0 switches the term off). 4: up to 0.2 at ``retreat_height``,
-            as much as opening the hand.
+            everything is placed (0, the default, switches the term off; 4 gives up to 0.2 at
+            ``retreat_height``, as much as opening the hand; see ``setdown_weight``).
         retreat_height: h_r [m], height of the TCP above the last object's centre beyond which
             rising pays no more: 5 cm, where the open fingers' tips (14 mm below the TCP) are
             above a 5 cm block.
@@ -124,10 +126,10 @@ class StagedRewardConfig:
             between the fingers (being grasped or held), so its motion is no push.
         push_speed: v_0 [m/s], horizontal speed below which a sliding object costs nothing.
         obstacle_weight: b [1/m], weight of an object's overlap with the static boxes (0
-            switches the term off). 100, as the hand term: at 20 a carried block cut the corner
-            of the shelf's higher board on its way down to the lower one (shelf2 seed 8), caught
+            switches the term off). At 20 a carried block cut the corner of the shelf's higher
+            board on its way down to the lower one (shelf2 seed 8 of the session-8 sweep), caught
             on its edge, slipped up between the fingers into the housing and was pressed into
-            its board; the housing stayed 4.9 mm above it after the release.
+            its board; 100 fixed that seed but was not adopted (see ``setdown_weight``).
         obstacle_clearance: [m] horizontal distance objects should keep from those boxes.
         drop_weight: q [s/m], weight of the downward speed of an object the fingers do not grip
             (0 switches the term off).
@@ -139,7 +141,11 @@ class StagedRewardConfig:
         tumble_speed: [rad/s] angular speed below which a free object costs nothing (a block
             settling or nudged turns slower; a tipped one at 5-15 rad/s).
         setdown_weight: e [s/m], weight of a gripped object's downward speed near its goal
-            height (0 switches the term off).
+            height (0, the default, switches the term off). Session 9 measured 20 together
+            with ``retreat_weight`` 4, ``obstacle_weight`` 100, a 20 N twin grip and two stricter
+            twin contact rules on the 10-seed sweep: stack3 8/10, shelf2 6/10 and pick_and_place
+            9/10 on the FR3 as before, shelf1 7/10 instead of 9/10 (three blocks parked 5 cm
+            from their goal), so none of them became a default (docs/results.md, issue 14).
         setdown_speed: v_s [m/s], downward speed below which setting an object down costs
             nothing: 0.1 (4 mm a control step), from which the twin's TCP stops within 2 mm.
         setdown_height: h_s [m], height above its goal height below which a gripped object is
@@ -153,7 +159,7 @@ class StagedRewardConfig:
     clearance_weight: float = 5.0
     clearance_radius: float = 0.02
     open_weight: float = 0.2
-    retreat_weight: float = 4.0
+    retreat_weight: float = 0.0
     retreat_height: float = 0.05
     max_width: float = 0.08
     hand_weight: float = 100.0
@@ -170,14 +176,14 @@ class StagedRewardConfig:
     push_height: float = 0.01
     held_radius: float = 0.02
     push_speed: float = 0.1
-    obstacle_weight: float = 100.0
+    obstacle_weight: float = 20.0
     obstacle_clearance: float = 0.01
     drop_weight: float = 4.0
     drop_speed: float = 0.2
     tumble_weight: float = 0.3
     tumble_speed: float = 1.0
     grip_margin: float = 0.015
-    setdown_weight: float = 20.0
+    setdown_weight: float = 0.0
     setdown_speed: float = 0.1
     setdown_height: float = 0.03
 

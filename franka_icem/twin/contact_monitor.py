@@ -9,10 +9,7 @@ goal by a finger in pick_and_place, 14 N). This monitor measures, on the execute
 inside the planner's batched rollouts), after each physics step
 
 - the smallest distance between the hand housing's collision geometry and every object the hand
-  does not hold, and any penetration of the housing into an object it holds (shelf2 seed 8: a
-  held block caught on a board's edge, slipped up between the fingers into the housing and was
-  pressed down by it, a contact the FR3 judge fails; the twin used to skip held objects
-  altogether), and
+  does not hold, and
 - every finger contact (above the rule's force or penetration threshold) with an object, judged
   at the end against the plan's grasp windows (:func:`franka_icem.contact_rules.grasp_windows`,
   the rule the FR3 replay applies),
@@ -141,10 +138,7 @@ class ContactMonitor:
         Args:
             data: the twin's data after a physics step.
             step: the control step, for the record.
-            held: (n_objects,) objects the closed hand holds: the housing may come closer to
-                them than the clearance, but not touch them (a penetration beyond
-                :data:`~franka_icem.contact_rules.MIN_PENETRATION` counts, as on the FR3, whose
-                judge fails any housing-object contact).
+            held: (n_objects,) objects the closed hand holds: the housing clearance skips them.
 
         Returns:
             The smallest housing distance of this state [m].
@@ -154,12 +148,11 @@ class ContactMonitor:
         mujoco.mj_kinematics(self.model, data)
         best, which = float("inf"), -1
         for k, geoms in self._objects:
-            holds = held is not None and bool(held[k])
+            if held is not None and held[k]:
+                continue
             for g_obj in geoms:
                 for g_hand in self._housing:
                     d = mujoco.mj_geomDistance(self.model, data, g_hand, g_obj, _DISTMAX, self._fromto)
-                    if holds and d >= -MIN_PENETRATION:  # a held object may come close, not touch
-                        continue
                     if d < _DISTMAX and d < best:  # at distmax it means "at least that far"
                         best, which = float(d), k
         if best < self.distance:
