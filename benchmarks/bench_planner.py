@@ -95,8 +95,8 @@ def main() -> None:
     nsim = config.samples + int(config.elites * config.fraction_elites_reused) + 1
 
     raws, rates, t_plan = [], [], 0.0
+    repeats = args.steps * config.iterations
     for _ in range(args.rounds):
-        repeats = args.steps * config.iterations
         raws.append(bench_raw(env, nsim, config.horizon, args.threads, repeats=repeats))
         t_round, steps = 0.0, 0
         for _ in range(args.steps):

@@ -172,9 +172,8 @@ class TaskPlanConfig:
         if self.max_steps is not None and not 1 <= self.max_steps <= MAX_EPISODE_STEPS:
             raise ConfigError(f"max_steps must be >= 1 and <= {MAX_EPISODE_STEPS} [control steps], "
                               f"got {self.max_steps}")
-        margin = self.success_margin
-        if not (np.isfinite(margin) and 0.0 <= margin < 0.05):
-            raise ConfigError(f"success_margin must be in [0, 0.05) m, got {margin!r}")
+        if not (np.isfinite(self.success_margin) and 0.0 <= self.success_margin < 0.05):
+            raise ConfigError(f"success_margin must be in [0, 0.05) m, got {self.success_margin!r}")
         check_seed(self.seed, "seed")
         if self.planner_seed is not None:
             check_seed(self.planner_seed, "planner_seed")
@@ -191,7 +190,7 @@ class TaskPlanConfig:
             settle_steps=self.settle_steps,
             rest_time=self.rest_time,
             planner_seed=self.planner_seed,
-            success_margin=margin,
+            success_margin=self.success_margin,
         )
 
 
@@ -351,7 +350,7 @@ class TwinRun:
 
     def _inside_margin(self) -> bool:
         """Every object within the success threshold less ``success_margin`` of its goal."""
-        if self.success_margin <= 0.0 or self.episode.n_objects == 0:
+        if self.success_margin <= 0.0:
             return True
         errors = object_distances(self.env.state(), self.episode.goals)
         return bool(np.all(errors <= self.task.success_config.threshold - self.success_margin))

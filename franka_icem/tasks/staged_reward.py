@@ -273,7 +273,7 @@ def staged_reward(
     if cfg.setdown_weight > 0.0 and objects_linvel is not None:
         v_down = -np.asarray(objects_linvel, dtype=np.float64)[..., 2]
         near_goal = _sigmoid((g[:, 2] + cfg.setdown_height - p[..., 2]) / cfg.gate_width)
-        fast = np.maximum(0.0, v_down - cfg.setdown_speed) * near_goal * _gripped(p, tcp, finger_width, cfg)
+        fast = np.maximum(0.0, v_down - cfg.setdown_speed) * near_goal * _gripped(reach, finger_width, cfg)
         total = total - cfg.setdown_weight * np.sum(fast, axis=-1)
     return np.asarray(total)
 
@@ -309,11 +309,10 @@ def finger_overlap(objects_pos: Array, tcp: Array, finger_width: Array,
     return total
 
 
-def _gripped(objects_pos: Array, tcp: Array, finger_width: Array, cfg: StagedRewardConfig) -> Array:
-    """(..., n) soft indicator of the objects the fingers grip: between them (within
-    ``held_radius`` of the TCP) while they are open less than the object's width plus
-    ``grip_margin``."""
-    reach = np.linalg.norm(objects_pos - np.asarray(tcp)[..., None, :], axis=-1)
+def _gripped(reach: Array, finger_width: Array, cfg: StagedRewardConfig) -> Array:
+    """(..., n) soft indicator of the objects the fingers grip: between them (``reach``, each
+    object's distance from the TCP, within ``held_radius``) while they are open less than the
+    object's width plus ``grip_margin``."""
     held = _sigmoid((cfg.held_radius - reach) / cfg.gate_width)
     closed = _sigmoid((2.0 * cfg.object_half_size + cfg.grip_margin
                        - np.asarray(finger_width)[..., None]) / cfg.gate_width)
@@ -374,7 +373,7 @@ def transfer_penalty(
             total = total + cfg.push_weight * np.sum(slide, axis=-1)
         if cfg.drop_weight > 0.0:
             falling = np.maximum(0.0, -v[..., 2] - cfg.drop_speed)
-            grip = _gripped(p, tcp, finger_width, cfg)
+            grip = _gripped(reach, finger_width, cfg)
             total = total + cfg.drop_weight * np.sum(falling * (1.0 - grip), axis=-1)
     if objects_angvel is not None and cfg.tumble_weight > 0.0:
         spin = np.linalg.norm(np.asarray(objects_angvel, dtype=np.float64), axis=-1)
