@@ -392,6 +392,75 @@ def test_the_hand_sets_objects_down_and_does_not_drop_them(env: TwinEnv) -> None
     assert env.held_objects_supported(q)
 
 
+def _finger_slide_on_set_down(env: TwinEnv) -> tuple[float, float]:
+    """Grasp block 0, lift it 12 cm, drive down at full action until it has long rested on the
+    table: how far the fingers slid down the block [m], and the block's height error [m]."""
+    ep = env.reset(0)
+    d = env.data
+    block = ep.object_start[0, :3].copy()
+    d.qpos[env.slide_qpos_idx] = block
+    d.act[env.slide_act_idx] = block
+    mujoco.mj_forward(env.model, d)
+    for a in [[0, 0, 0, -1.0]] * 8 + [[0, 0, 1.0, -1.0]] * 8:
+        env.step(np.array(a))
+    z_block = env.object_qpos_idx[0, 2]
+    before = d.qpos[env.slide_qpos_idx[2]] - d.qpos[z_block]
+    for _ in range(30):
+        env.step(np.array([0.0, 0.0, -1.0, -1.0]))
+    after = d.qpos[env.slide_qpos_idx[2]] - d.qpos[z_block]
+    return float(before - after), float(d.qpos[z_block] - block[2])
+
+
+def test_the_hand_does_not_press_a_held_block_into_its_support() -> None:
+    """setdown_brake: a held block driven down at full action lands on the table and the fingers
+    stay where they grasped it (without the brake they slide 4 mm down it, as the fingers did in
+    the shelf2 plans whose housing then ended 4.86 mm above the released block)."""
+    slide, height = _finger_slide_on_set_down(_variant(setdown_brake=True))
+    assert abs(slide) < 0.001 and abs(height) < 0.001
+    slide_off, height_off = _finger_slide_on_set_down(_variant(setdown_brake=False))
+    assert slide_off > 0.003 and abs(height_off) < 0.001
+
+
+def test_setdown_brake_caps_only_the_descent_of_a_held_object(env: TwinEnv) -> None:
+    """The cap: v T + v^2 / (2 a) <= gap to the support under a held block (a board whose
+    footprint it overlaps counts); nothing for a free block, an upward or sideways velocity."""
+    ep = env.reset(0)
+    q = env.data.qpos.copy()
+    block = ep.object_start[0, :3].copy()
+    gap = 0.02
+    q[env.object_qpos_idx[0, :3]] = block + np.array([0.0, 0.0, gap])
+    q[env.slide_qpos_idx] = q[env.object_qpos_idx[0, :3]]
+    q[env.finger_qpos_idx] = 0.024  # closed on it
+    v = np.array([0.3, -0.2, -0.6])
+    capped = env.setdown_brake(q, v)
+    a, lag = env.tcp_max_accel[2], env._stop_delay
+    assert_allclose(capped[:2], v[:2], atol=0)
+    assert_allclose(-capped[2] * lag + capped[2] ** 2 / (2 * a), gap, rtol=1e-9)
+    assert_allclose(env.setdown_brake(q, np.array([0.0, 0.0, 0.4])), [0.0, 0.0, 0.4], atol=0)
+    q_rest = q.copy()
+    q_rest[env.object_qpos_idx[0, 2]] = block[2]
+    assert env.setdown_brake(q_rest, v)[2] == 0.0  # resting: no push down at all
+    q_free = q.copy()
+    q_free[env.finger_qpos_idx] = 0.04  # open: the block is not held
+    assert_allclose(env.setdown_brake(q_free, v), v, atol=0)
+    # off for the pushing tasks' closed hand and when switched off
+    assert not _variant("push").setdown_braked and not _variant(setdown_brake=False).setdown_braked
+    shelf = TwinEnv(default_twin("shelf1"))
+    ep = shelf.reset(0)
+    board = shelf.cfg.shelf.layers[0]
+    qs = shelf.data.qpos.copy()
+    half = shelf._object_half[0]
+    # the block's centre just beyond the board's edge, its footprint still over it
+    x = board.center[0] + 0.5 * board.size[0] + 0.5 * half[0]
+    centre = np.array([x, board.center[1], board.top_z + half[2] + 0.01])
+    qs[shelf.object_qpos_idx[0, :3]] = centre
+    qs[shelf.slide_qpos_idx] = centre
+    qs[shelf.finger_qpos_idx] = 0.024
+    down = shelf.setdown_brake(qs, np.array([0.0, 0.0, -0.6]))[2]
+    a, lag = shelf.tcp_max_accel[2], shelf._stop_delay
+    assert_allclose(-down * lag + down ** 2 / (2 * a), 0.01, rtol=1e-6)
+
+
 def test_perturb_states_moves_only_free_objects_a_little() -> None:
     """Robust planning's variations: objects away from the fingers move by at most two stds in xy
     and turn about z by at most two stds; an object at the fingers, the hand and the rest of the

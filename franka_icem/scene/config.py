@@ -158,6 +158,14 @@ class PhysicsConfig:
             the FR3's 5 mm (``franka_icem.contact_rules.CLEARANCE``) with 3 mm to spare (the
             servo overshoots a braking command by about 1 mm), as
             ``hand_clearance`` does for the shelf. 0 switches it off.
+        setdown_brake: with ``tcp_limits`` and ``release_height`` (the binary hand with objects),
+            the commanded velocity never pushes a held object down into what lies under it
+            (the table, another object's top, a shelf board its footprint overlaps): the downward
+            speed is capped so the TCP stops where the object's bottom meets that support. The
+            twin's z servo presses with up to ``tcp_force`` (30 N) once its target passes a
+            contact, and its fingers squeeze with ``gripper_force``; the FR3 hand squeezes with
+            20 N, so a block pressed or landed fast slid up between the FR3's fingers until the
+            housing touched it (shelf1 seed 5, shelf2 seeds 3 and 8 of the session-8 sweep).
     """
 
     timestep: float = 0.002
@@ -185,6 +193,7 @@ class PhysicsConfig:
     grasp_needs_object: bool = True
     housing_clearance: float = 0.008
     release_height: float = 0.01
+    setdown_brake: bool = True
 
     @property
     def control_dt(self) -> float:

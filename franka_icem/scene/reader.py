@@ -88,6 +88,7 @@ def _read_physics(t: TomlTable | None) -> PhysicsConfig:
         grasp_needs_object=t.boolean("grasp_needs_object", True),
         housing_clearance=t.number("housing_clearance", 0.008, lo=0.0, hi=0.05, unit="m"),
         release_height=t.number("release_height", 0.01, lo=0.0, hi=0.5, unit="m"),
+        setdown_brake=t.boolean("setdown_brake", True),
     )
     t.finish()
     return cfg

@@ -147,6 +147,7 @@ class TwinEnv:
         braked = self.tcp_limits and n_obj > 0 and task.name not in PUSHING_TASKS
         self.housing_clearance = cfg.physics.housing_clearance if braked else 0.0
         self.release_height = cfg.physics.release_height if self.gripper_binary and n_obj else 0.0
+        self.setdown_braked = self.tcp_limits and self.release_height > 0.0 and cfg.physics.setdown_brake
         layers = cfg.shelf.layers if cfg.shelf is not None else ()
         self._boards = [(b.center[0], b.center[1], 0.5 * b.size[0], 0.5 * b.size[1], b.top_z) for b in layers]
         ph = cfg.physics
@@ -358,6 +359,8 @@ class TwinEnv:
             v = self.commanded_velocity(tcp, v_prev, np.where(hold[..., None], 0.0, step / self.control_dt))
             if self.housing_clearance > 0.0:
                 v = self.housing_brake(qpos, v)
+            if self.setdown_braked:
+                v = self.setdown_brake(qpos, v)
             out[..., self.slide_ctrl_idx] = v
             # the hand waits for the commanded velocity to reach zero too
             busy = busy | (hold & np.any(v != 0.0, axis=-1))
@@ -457,6 +460,48 @@ class TwinEnv:
         """
         qpos = np.asarray(qpos, dtype=np.float64)
         held = self.objects_held(qpos)  # (..., n)
+        resting = self._height_above_support(qpos, whole_footprint=False) <= self.release_height
+        return np.asarray(np.all(resting | ~held, axis=-1))
+
+    def setdown_brake(self, qpos: Array, v: Array) -> Array:
+        """Cap a commanded TCP velocity so no held object is pushed down into its support
+        (``setdown_brake``; pure numpy, any leading shape).
+
+        Under each object the hand holds, the support is the highest of the table top, the top
+        of another object and a shelf board whose footprint overlaps the object's and lies no
+        higher than its bottom (boxes axis-aligned, start orientation). The downward speed is
+        capped so that the TCP stops within the gap ``d`` between the two, as the housing brake
+        does: ``v T + v^2 / (2 a) <= d``, ``a`` the z ``tcp_max_accel`` and ``T`` the control step
+        plus the servo's lag. A held object therefore lands on its support at almost no speed,
+        and once it rests there the hand does not press it down.
+
+        Args:
+            qpos: (..., nq).
+            v: (..., 3) [m/s] commanded TCP velocity.
+
+        Returns:
+            (..., 3) [m/s] the capped velocity.
+        """
+        qpos = np.asarray(qpos, dtype=np.float64)
+        out = np.array(v, dtype=np.float64, copy=True)
+        held = self.objects_held(qpos)  # (..., n)
+        if not np.any(held):
+            return out
+        gap = np.maximum(self._height_above_support(qpos, whole_footprint=True), 0.0)
+        a, lag = self.tcp_max_accel[2], self._stop_delay
+        room = -a * lag + np.sqrt((a * lag) ** 2 + 2.0 * a * gap)  # (..., n)
+        cap = np.min(np.where(held, room, np.inf), axis=-1)
+        out[..., 2] = np.maximum(out[..., 2], -cap)
+        return out
+
+    def _height_above_support(self, qpos: Array, whole_footprint: bool) -> Array:
+        """(..., n_objects) [m] each object's bottom above the highest support under it.
+
+        Supports: the table top, the top of another object whose footprint overlaps the
+        object's, and a shelf board under the object's centre (``whole_footprint`` False) or
+        overlapping its footprint (True); each no higher than the object's bottom + 1 mm. Boxes
+        are axis-aligned, in their start orientation.
+        """
         pos = qpos[..., self.object_qpos_idx[:, :3]]  # (..., n, 3)
         half = self._object_half
         bottom = pos[..., 2] - half[:, 2]
@@ -468,12 +513,13 @@ class TwinEnv:
             below = top_j[..., None] <= bottom + 1e-3
             candidate = np.where(over & below & (np.arange(n) != j), top_j[..., None], -np.inf)
             support = np.maximum(support, candidate)
+        reach = half[:, :2] if whole_footprint else np.zeros_like(half[:, :2])
         for board in self._boards:  # (cx, cy, hx, hy, top)
-            inside = ((np.abs(pos[..., 0] - board[0]) <= board[2])
-                      & (np.abs(pos[..., 1] - board[1]) <= board[3]) & (board[4] <= bottom + 1e-3))
+            inside = ((np.abs(pos[..., 0] - board[0]) <= board[2] + reach[:, 0])
+                      & (np.abs(pos[..., 1] - board[1]) <= board[3] + reach[:, 1])
+                      & (board[4] <= bottom + 1e-3))
             support = np.where(inside, np.maximum(support, board[4]), support)
-        resting = bottom - support <= self.release_height
-        return np.asarray(np.all(resting | ~held, axis=-1))
+        return np.asarray(bottom - support)
 
     def perturb_states(self, states: Array, rng: np.random.Generator) -> Array:
         """Robust planning's variations of twin states (a :data:`~franka_icem.planners.problem.PerturbFn`).
