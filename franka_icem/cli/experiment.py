@@ -184,18 +184,28 @@ def _print_episodes(episodes: Any, pending: set[str]) -> None:
 def report(
     results: Annotated[Path, typer.Argument(help="Results file written by `franka-icem experiment`.")],
     out_dir: Annotated[Path, typer.Option(
-        "-o", "--out-dir", help="Directory for report.md, aggregate.csv and the figures.")] = Path("report"),
+        "-o", "--out-dir", help="Directory for report.md, aggregate.csv, comparisons.csv and the figures.")
+    ] = Path("report"),
     figures: Annotated[bool, typer.Option("--figures/--no-figures", help="Draw the PNG figures.")] = True,
     parquet: Annotated[bool, typer.Option(
         "--parquet", help="Also write the rows as results.parquet (needs pyarrow).")] = False,
+    baseline: Annotated[str | None, typer.Option(
+        "--baseline", metavar="LABEL",
+        help="Reference cell of each task's comparisons: the cell with this label, else the cell with "
+             "this planner (e.g. icem), else the task's first cell. Default: each task's first cell "
+             "in the report's table.")] = None,
 ) -> None:
     """Aggregate a results file per cell (episodes that differ only by seed): success rate, std
-    over seeds, 95 % Wilson interval, mean steps and wall time; write report.md, aggregate.csv and
-    the figures whose cells the results contain."""
+    over seeds, 95 % Wilson interval, mean steps and wall time; compare every cell of a task
+    (same experiment and mode) with the task's reference cell (--baseline): Fisher's exact test
+    and Newcombe's interval of the rate difference, and over shared seeds McNemar's exact test,
+    the Wilcoxon signed-rank and sign tests on steps to success (a failure counts as max steps +
+    1) with the Hodges-Lehmann difference and rank-biserial r; write report.md, aggregate.csv,
+    comparisons.csv and the figures whose cells the results contain."""
     from franka_icem.experiments.report import write_report
     from franka_icem.experiments.results import write_parquet
 
-    result = write_report(results, out_dir, figures=figures)
+    result = write_report(results, out_dir, figures=figures, baseline=baseline)
     table = Table(title=f"{results.name}: {len(result.cells)} cells")
     for col in ("task", "label", "n", "success", "95 % CI", "errors"):
         table.add_column(col)
@@ -203,7 +213,7 @@ def report(
         ci = "-" if c.n == 0 else f"[{100 * c.ci_low:.0f}, {100 * c.ci_high:.0f}] %"
         table.add_row(c.task, escape(c.label), str(c.n), f"{c.successes}/{c.n}", ci, str(c.errors))
     console.print(table)
-    written = [result.markdown, result.aggregate_csv, *result.figures]
+    written = [result.markdown, result.aggregate_csv, result.comparisons_csv, *result.figures]
     if parquet:
         written.append(write_parquet(results, Path(out_dir) / "results.parquet"))
     console.print("wrote " + ", ".join(escape(str(p)) for p in written))

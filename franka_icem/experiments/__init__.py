@@ -3,11 +3,17 @@ cluster, written row by row to a resumable results file, and aggregated into tab
 
     spec = load_experiment("docs/experiments/main_result.toml")
     run_experiment(spec.episodes(), "results/main_result.csv", RunnerConfig(workers=2))
-    write_report("results/main_result.csv", "results/main_result_report")
+    write_report("results/main_result.csv", "results/main_result_report", baseline="iCEM")
 """
 
 from __future__ import annotations
 
+from franka_icem.experiments.comparisons import (
+    Comparison,
+    compare_cells,
+    compare_with_references,
+    reference_cells,
+)
 from franka_icem.experiments.episode import episode_output_dir, run_episode
 from franka_icem.experiments.grid import (
     AXIS_KEYS,
@@ -51,6 +57,7 @@ __all__ = [
     "COLUMNS",
     "MODES",
     "CellStats",
+    "Comparison",
     "EpisodeSpec",
     "ExperimentError",
     "ExperimentOptions",
@@ -66,6 +73,8 @@ __all__ = [
     "aggregate",
     "available_cores",
     "cells_from_rows",
+    "compare_cells",
+    "compare_with_references",
     "episode_output_dir",
     "experiment_from_dict",
     "experiment_from_options",
@@ -76,6 +85,7 @@ __all__ = [
     "planner_display_name",
     "prepare_experiment",
     "read_results",
+    "reference_cells",
     "run_episode",
     "run_experiment",
     "wilson_interval",

@@ -24,7 +24,7 @@ from franka_icem.planners import PLANNER_NAMES
 from franka_icem.stats import wilson_interval
 from franka_icem.tasks import TASK_NAMES
 
-__all__ = ["CONFIDENCE", "CellStats", "aggregate", "cells_from_rows"]
+__all__ = ["CONFIDENCE", "CellStats", "EpisodeOutcome", "aggregate", "cells_from_rows"]
 
 log = logging.getLogger(__name__)
 
@@ -45,6 +45,24 @@ def _float(text: str) -> float:
 def _mean(values: Sequence[float]) -> float:
     vals = [v for v in values if math.isfinite(v)]
     return float(np.mean(vals)) if vals else math.nan
+
+
+@dataclass(frozen=True)
+class EpisodeOutcome:
+    """The outcome of one finished episode of a cell, for comparisons seed by seed.
+
+    Attributes:
+        seed: the episode's seed.
+        success: it succeeded in the twin.
+        fr3_success: it succeeded on the FR3 replay (False in plan mode and when not replayed).
+        success_step: [control steps] for a success in the twin, the step from which its
+            success test held to the end (as :attr:`CellStats.success_steps`); None for a failure.
+    """
+
+    seed: int
+    success: bool
+    fr3_success: bool
+    success_step: int | None
 
 
 @dataclass(frozen=True)
@@ -83,6 +101,8 @@ class CellStats:
             for every episode where it held at all (successes and failures).
         identity: the configuration shared by the cell's episodes (``config_json`` without
             seed, label, experiment and threads).
+        outcomes: the n episodes' outcomes, by seed (:mod:`franka_icem.experiments.comparisons`
+            pairs them across cells).
     """
 
     cell_id: str
@@ -124,6 +144,7 @@ class CellStats:
     success_steps: tuple[int, ...] = ()
     first_success_steps: tuple[int, ...] = ()
     identity: Mapping[str, Any] = field(default_factory=dict, compare=False)
+    outcomes: tuple[EpisodeOutcome, ...] = ()
 
     def success_rate_within(self, steps: int) -> tuple[float, float]:
         """Bounds on the success rate the cell's seeds reach with the episode limit ``steps``.
@@ -151,6 +172,7 @@ class CellStats:
         out["fr3_reasons"] = json.dumps(dict(self.fr3_reasons), sort_keys=True)
         out["error_messages"] = json.dumps(list(self.error_messages))
         out["identity"] = json.dumps(self.identity, sort_keys=True)
+        out["outcomes"] = json.dumps([asdict(o) for o in self.outcomes])
         return out
 
 
@@ -172,6 +194,11 @@ def _proportion(k: int, n: int) -> tuple[float, float, float, float]:
     std = math.sqrt(n / (n - 1) * p * (1 - p)) if n > 1 else math.nan
     lo, hi = wilson_interval(k, n, CONFIDENCE)
     return p, std, lo, hi
+
+
+def _success_step(steps: int, settle: int, limit: int) -> int:
+    """The step from which a successful episode's success test held (see ``success_steps``)."""
+    return steps - (settle if steps < limit else 0)
 
 
 def _cell(rows: Sequence[Mapping[str, str]]) -> CellStats:
@@ -219,10 +246,14 @@ def _cell(rows: Sequence[Mapping[str, str]]) -> CellStats:
         tcp_tracking_max_m=max((v for v in tcp_max if math.isfinite(v)), default=math.nan),
         fr3_reasons=reasons,
         error_messages=tuple(dict.fromkeys(r["error"] for r in errs)),
-        success_steps=tuple(sorted(int(st) - (settle if st < limit else 0)
+        success_steps=tuple(sorted(_success_step(int(st), settle, limit)
                                    for st, won in zip(steps, success, strict=True) if won)),
         first_success_steps=tuple(sorted(int(f) for f in first_success if math.isfinite(f))),
         identity=_identity(first),
+        outcomes=tuple(sorted(
+            (EpisodeOutcome(seed=int(r["seed"]), success=won, fr3_success=bool(_bool(r["fr3_success"])),
+                            success_step=_success_step(int(st), settle, limit) if won else None)
+             for r, st, won in zip(ok, steps, success, strict=True)), key=lambda o: o.seed)),
     )
 
 

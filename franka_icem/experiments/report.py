@@ -1,5 +1,7 @@
-"""Aggregate a results file: per cell success rates with Wilson intervals, a markdown summary, an
-aggregate CSV and the figures of :mod:`franka_icem.experiments.figures`.
+"""Aggregate a results file: per cell success rates with Wilson intervals, comparisons of each
+cell with its task's reference cell (:mod:`franka_icem.experiments.comparisons`), a markdown
+summary, an aggregate CSV, a comparisons CSV and the figures of
+:mod:`franka_icem.experiments.figures`.
 
 A *cell* is a set of episodes that differ only by seed (same ``cell_id``). Error rows (an
 episode that raised) are not counted as failures: they are left out of ``n`` and counted in
@@ -16,9 +18,10 @@ from dataclasses import dataclass, fields
 from pathlib import Path
 
 from franka_icem.experiments.cells import CellStats, aggregate, cells_from_rows
+from franka_icem.experiments.comparisons import Comparison, compare_with_references, group_key
 from franka_icem.experiments.results import read_results
 
-__all__ = ["CellStats", "ReportResult", "aggregate", "cells_from_rows", "write_report"]
+__all__ = ["CellStats", "Comparison", "ReportResult", "aggregate", "cells_from_rows", "write_report"]
 
 
 @dataclass(frozen=True)
@@ -30,12 +33,16 @@ class ReportResult:
         markdown: ``report.md``.
         aggregate_csv: ``aggregate.csv``.
         figures: the PNG figures drawn (only those whose cells the results contain).
+        comparisons_csv: ``comparisons.csv``.
+        comparisons: each cell compared with its task's reference cell.
     """
 
     cells: tuple[CellStats, ...]
     markdown: Path
     aggregate_csv: Path
     figures: tuple[Path, ...]
+    comparisons_csv: Path
+    comparisons: tuple[Comparison, ...] = ()
 
 
 def _pct(x: float) -> str:
@@ -50,8 +57,70 @@ def _md_escape(text: str) -> str:
     return text.replace("|", "\\|")
 
 
+def _p(x: float | None) -> str:
+    return "–" if x is None or not math.isfinite(x) else f"{x:.3g}"
+
+
+def _interval(x: float, low: float, high: float, scale: float = 1.0, fmt: str = ".0f") -> str:
+    if not math.isfinite(x):
+        return "–"
+    ci = f" [{format(scale * low, fmt)}, {format(scale * high, fmt)}]" if math.isfinite(low) else ""
+    return f"{format(scale * x, fmt)}{ci}"
+
+
+def _comparison_lines(comparisons: Sequence[Comparison], cells: Sequence[CellStats],
+                      baseline: str | None) -> list[str]:
+    rule = (f"the cell labelled `{_md_escape(baseline)}` (else the cell of that planner, else the task's "
+            f"first cell)" if baseline is not None else "the task's first cell in the table above")
+    lines = [
+        "",
+        "## Comparisons",
+        "",
+        f"Each cell against the reference cell of its experiment, task and mode: {rule} "
+        "(`franka-icem report --baseline LABEL`). Differences are cell minus reference. Success "
+        "rates over all finished episodes: difference with Newcombe's hybrid score 95 % interval, "
+        "Fisher's exact test. Over the seeds both cells ran (paired): McNemar's exact test on the "
+        "seeds where only one succeeded (cell only / reference only), and on the steps to success "
+        "per seed (a failure counts as max steps + 1) the Wilcoxon signed-rank and sign tests, the "
+        "Hodges-Lehmann estimate of the steps difference with its 95 % interval (none below 6 "
+        "pairs) and the matched-pairs rank-biserial r (negative: the cell succeeds sooner). "
+        "Two-sided p-values, not corrected for multiple comparisons. Pipeline cells are compared "
+        "on twin and on FR3 success.",
+        "",
+    ]
+    if baseline is not None:
+        groups: dict[tuple[str, str, str], list[CellStats]] = {}
+        for cell in cells:
+            groups.setdefault(group_key(cell), []).append(cell)
+        for (experiment, task, mode), group in groups.items():
+            if len(group) > 1 and not any(baseline in (c.label, c.planner) for c in group):
+                lines += [f"- {_md_escape(experiment)}, {task}, {mode}: no cell matches the baseline; "
+                          f"the reference is its first cell, `{_md_escape(group[0].label)}`."]
+        if lines[-1]:
+            lines.append("")
+    if not comparisons:
+        return [*lines, "No task has two cells to compare."]
+    lines += [
+        "| experiment | task | success | cell | reference | cell successes | reference successes | "
+        "difference [95 % CI] (points) | Fisher p | paired seeds | cell only / reference only | "
+        "McNemar p | Wilcoxon p | sign p | steps difference [95 % CI] | rank-biserial r |",
+        "|---|---|---|---|---|---|---|---|---|---|---|---|---|---|---|---|",
+    ]
+    for c in comparisons:
+        steps = _interval(c.steps_difference, c.steps_difference_low, c.steps_difference_high, fmt=".1f")
+        paired = (f"{c.shared_seeds} | {c.only_cell} / {c.only_reference} | {_p(c.mcnemar_p)} | "
+                  f"{_p(c.wilcoxon_p)} | {_p(c.sign_p)} | {steps} | {_num(c.rank_biserial, '.2f')}"
+                  if c.paired else "unpaired | – | – | – | – | – | –")
+        rate = _interval(c.rate_difference, c.rate_difference_low, c.rate_difference_high, scale=100)
+        lines.append(
+            f"| {_md_escape(c.experiment)} | {c.task} | {c.measure} | {_md_escape(c.label)} | "
+            f"{_md_escape(c.reference_label)} | {c.successes}/{c.n} | "
+            f"{c.reference_successes}/{c.reference_n} | {rate} | {_p(c.fisher_p)} | {paired} |")
+    return lines
+
+
 def _markdown(cells: Sequence[CellStats], source: Path, n_rows: int, figures: Sequence[Path],
-              out_dir: Path) -> str:
+              out_dir: Path, comparisons: Sequence[Comparison] = (), baseline: str | None = None) -> str:
     lines = [
         f"# Experiment report: `{source.name}`",
         "",
@@ -91,6 +160,8 @@ def _markdown(cells: Sequence[CellStats], source: Path, n_rows: int, figures: Se
                 f"[{_pct(c.fr3_ci_low)}, {_pct(c.fr3_ci_high)}] | "
                 f"{_num(1e3 * c.tcp_tracking_median_m, '.2f')} / {_num(1e3 * c.tcp_tracking_max_m, '.2f')} | "
                 f"{_md_escape(reasons)} |")
+    if cells:
+        lines += _comparison_lines(comparisons, cells, baseline)
     failing = [c for c in cells if c.errors]
     if failing:
         lines += ["", "## Errors", ""]
@@ -106,33 +177,48 @@ def _markdown(cells: Sequence[CellStats], source: Path, n_rows: int, figures: Se
     return "\n".join(lines).rstrip() + "\n"
 
 
-def write_report(results: str | Path, out_dir: str | Path, figures: bool = True) -> ReportResult:
-    """Aggregate ``results`` into ``out_dir``: ``report.md``, ``aggregate.csv`` and the figures.
+def _csv(header: Sequence[str], rows: Sequence[dict[str, object]]) -> str:
+    buf = io.StringIO()
+    writer = csv.DictWriter(buf, fieldnames=list(header), lineterminator="\n")
+    writer.writeheader()
+    writer.writerows(rows)
+    return buf.getvalue()
+
+
+def write_report(results: str | Path, out_dir: str | Path, figures: bool = True,
+                 baseline: str | None = None) -> ReportResult:
+    """Aggregate ``results`` into ``out_dir``: ``report.md``, ``aggregate.csv``,
+    ``comparisons.csv`` and the figures.
 
     Args:
         results: a results file.
         out_dir: output directory (created).
         figures: draw the PNG figures.
+        baseline: the label (else the planner) of the reference cell each cell of a task is
+            compared with; None: each task's first cell
+            (:func:`~franka_icem.experiments.comparisons.reference_cells`).
 
     Raises:
         ResultsFileError: if ``results`` is not a results file.
+        ConfigError: if ``baseline`` is no cell's label or planner.
     """
     from franka_icem.io_utils import atomic_write_text
 
     results, out = Path(results), Path(out_dir)
     rows = read_results(results)
     cells = cells_from_rows(rows)
+    comparisons = compare_with_references(cells, baseline)
     out.mkdir(parents=True, exist_ok=True)
     drawn: list[Path] = []
     if figures and cells:
         from franka_icem.experiments.figures import draw_figures
 
         drawn = draw_figures(cells, out)
-    buf = io.StringIO()
-    writer = csv.DictWriter(buf, fieldnames=[f.name for f in fields(CellStats)], lineterminator="\n")
-    writer.writeheader()
-    for c in cells:
-        writer.writerow(c.row())
-    agg = atomic_write_text(out / "aggregate.csv", buf.getvalue())
-    md = atomic_write_text(out / "report.md", _markdown(cells, results, len(rows), drawn, out))
-    return ReportResult(cells=tuple(cells), markdown=md, aggregate_csv=agg, figures=tuple(drawn))
+    agg = atomic_write_text(out / "aggregate.csv",
+                            _csv([f.name for f in fields(CellStats)], [c.row() for c in cells]))
+    comp = atomic_write_text(out / "comparisons.csv",
+                             _csv([f.name for f in fields(Comparison)], [c.row() for c in comparisons]))
+    md = atomic_write_text(out / "report.md",
+                           _markdown(cells, results, len(rows), drawn, out, comparisons, baseline))
+    return ReportResult(cells=tuple(cells), markdown=md, aggregate_csv=agg, figures=tuple(drawn),
+                        comparisons_csv=comp, comparisons=tuple(comparisons))

@@ -1,0 +1,253 @@
+"""Comparisons of cells with their task's reference cell: tests of success and of steps to success.
+
+Cells are compared within a *group*: the cells of one experiment, task and mode (they differ in
+planner, reward, transfer source or settings). Each group has one reference cell, the one named by
+``baseline`` (a cell label, else a planner name) or its first cell in the report's order, and every
+other cell of the group is compared with it (:func:`compare_with_references`).
+
+One comparison (:class:`Comparison`) takes one success measure: success in the twin, and in
+pipeline mode also success on the FR3 replay (a second row). It holds:
+
+- over all finished episodes of the two cells: the difference of success rates with Newcombe's
+  hybrid score interval and Fisher's exact test;
+- over the seeds both cells ran (paired episodes: same seed, same initial scene and planner
+  seed): McNemar's exact test on the seeds where only one of them succeeded, and on the steps to
+  success per seed the Wilcoxon signed-rank test, the sign test, the Hodges-Lehmann estimate of
+  the difference with its interval and the matched-pairs rank-biserial correlation.
+
+Steps to success of a seed: the control step from which its success test held to the end
+(:attr:`~franka_icem.experiments.cells.CellStats.success_steps`); a failed episode counts as
+``max_steps + 1`` (the larger limit of the two cells), worse than any success, so a pair where one
+side failed says "slower" and a pair where both failed is a tie. Differences are cell minus
+reference: a positive rate difference or a negative steps difference favours the cell.
+"""
+
+from __future__ import annotations
+
+import logging
+import math
+from collections.abc import Sequence
+from dataclasses import asdict, dataclass
+from typing import Any
+
+import numpy as np
+
+from franka_icem.errors import ConfigError
+from franka_icem.experiments.cells import CONFIDENCE, CellStats, EpisodeOutcome
+from franka_icem.stats import (
+    fisher_exact_test,
+    hodges_lehmann,
+    mcnemar_exact_test,
+    newcombe_interval,
+    rank_biserial,
+    sign_test,
+    wilcoxon_signed_rank_test,
+)
+
+__all__ = ["MEASURES", "Comparison", "compare_cells", "compare_with_references", "group_key",
+           "reference_cells"]
+
+log = logging.getLogger(__name__)
+
+MEASURES: tuple[str, ...] = ("twin", "fr3")
+"""Success measures: the task's success test in the twin; the FR3 replay's verdict (pipeline)."""
+
+
+@dataclass(frozen=True)
+class Comparison:
+    """One cell compared with its group's reference cell on one success measure.
+
+    Differences are cell minus reference. Intervals are 95 %.
+
+    Attributes:
+        experiment, task, mode: the group.
+        measure: ``twin`` (success in the twin) or ``fr3`` (success on the FR3 replay).
+        cell_id, label: the compared cell.
+        reference_id, reference_label: the reference cell.
+        n, reference_n: finished episodes of each (``pipeline_n`` for ``fr3``).
+        successes, reference_successes: of those, the successful ones.
+        shared_seeds: seeds both cells finished (the paired episodes); 0: unpaired.
+        only_cell, only_reference: shared seeds where only the cell / only the reference succeeded.
+        rate_difference: success rate of the cell minus that of the reference (nan if an n is 0).
+        rate_difference_low, rate_difference_high: its Newcombe hybrid score interval.
+        fisher_p: two-sided p of Fisher's exact test on the two success counts.
+        mcnemar_p: two-sided p of McNemar's exact test on only_cell vs only_reference; None when
+            unpaired.
+        wilcoxon_p: two-sided p of the Wilcoxon signed-rank test on the steps to success per shared
+            seed (a failure counts as max_steps + 1); None when unpaired.
+        sign_p: two-sided p of the sign test on the same differences; None when unpaired.
+        steps_difference: [control steps] Hodges-Lehmann estimate of the paired difference of steps
+            to success (negative: the cell succeeds sooner); nan when unpaired.
+        steps_difference_low, steps_difference_high: [control steps] its interval (nan when unpaired
+            or fewer than 6 shared seeds).
+        rank_biserial: matched-pairs rank-biserial correlation of the steps differences, in
+            [-1, 1] (negative: the cell succeeds sooner); nan when unpaired.
+    """
+
+    experiment: str
+    task: str
+    mode: str
+    measure: str
+    cell_id: str
+    label: str
+    reference_id: str
+    reference_label: str
+    n: int
+    reference_n: int
+    successes: int
+    reference_successes: int
+    shared_seeds: int
+    only_cell: int
+    only_reference: int
+    rate_difference: float
+    rate_difference_low: float
+    rate_difference_high: float
+    fisher_p: float
+    mcnemar_p: float | None
+    wilcoxon_p: float | None
+    sign_p: float | None
+    steps_difference: float
+    steps_difference_low: float
+    steps_difference_high: float
+    rank_biserial: float
+
+    @property
+    def paired(self) -> bool:
+        """The cells share at least one seed (the paired statistics are defined)."""
+        return self.shared_seeds > 0
+
+    def row(self) -> dict[str, Any]:
+        """Flat dictionary for the comparisons CSV (None as an empty field)."""
+        return {k: "" if v is None else v for k, v in asdict(self).items()}
+
+
+def _won(o: EpisodeOutcome, measure: str) -> bool:
+    return o.fr3_success if measure == "fr3" else o.success
+
+
+def _steps(o: EpisodeOutcome, measure: str, failed: int) -> int:
+    if not _won(o, measure) or o.success_step is None:
+        return failed
+    return o.success_step
+
+
+def _counts(cell: CellStats, measure: str) -> tuple[int, int]:
+    return (cell.fr3_successes, cell.pipeline_n) if measure == "fr3" else (cell.successes, cell.n)
+
+
+def compare_cells(cell: CellStats, reference: CellStats, measure: str = "twin") -> Comparison:
+    """Compare ``cell`` with ``reference`` on one success measure.
+
+    Args:
+        cell: the compared cell.
+        reference: the reference cell (normally of the same experiment, task and mode).
+        measure: ``twin`` or ``fr3`` (:data:`MEASURES`).
+
+    Returns:
+        The comparison; paired statistics over the seeds both cells finished.
+
+    Raises:
+        ConfigError: for an unknown measure.
+    """
+    if measure not in MEASURES:
+        raise ConfigError(f"unknown success measure {measure!r}; valid: {', '.join(MEASURES)}")
+    k, n = _counts(cell, measure)
+    k_ref, n_ref = _counts(reference, measure)
+    diff = k / n - k_ref / n_ref if n and n_ref else math.nan
+    low, high = newcombe_interval(k, n, k_ref, n_ref, CONFIDENCE)
+    mine = {o.seed: o for o in cell.outcomes}
+    theirs = {o.seed: o for o in reference.outcomes}
+    shared = sorted(mine.keys() & theirs.keys())
+    failed = max(cell.max_steps, reference.max_steps) + 1
+    only_cell = sum(_won(mine[s], measure) and not _won(theirs[s], measure) for s in shared)
+    only_ref = sum(_won(theirs[s], measure) and not _won(mine[s], measure) for s in shared)
+    d = np.array([_steps(mine[s], measure, failed) - _steps(theirs[s], measure, failed) for s in shared],
+                 dtype=float)
+    paired = bool(shared)
+    est, est_low, est_high = hodges_lehmann(d, CONFIDENCE) if paired else (math.nan,) * 3
+    return Comparison(
+        experiment=cell.experiment, task=cell.task, mode=cell.mode, measure=measure,
+        cell_id=cell.cell_id, label=cell.label, reference_id=reference.cell_id,
+        reference_label=reference.label, n=n, reference_n=n_ref, successes=k, reference_successes=k_ref,
+        shared_seeds=len(shared), only_cell=only_cell, only_reference=only_ref,
+        rate_difference=diff, rate_difference_low=low, rate_difference_high=high,
+        fisher_p=fisher_exact_test(k, n, k_ref, n_ref),
+        mcnemar_p=mcnemar_exact_test(only_cell, only_ref) if paired else None,
+        wilcoxon_p=wilcoxon_signed_rank_test(d) if paired else None,
+        sign_p=sign_test(d) if paired else None,
+        steps_difference=est, steps_difference_low=est_low, steps_difference_high=est_high,
+        rank_biserial=rank_biserial(d) if paired else math.nan,
+    )
+
+
+def group_key(cell: CellStats) -> tuple[str, str, str]:
+    """The group a cell is compared within: (experiment, task, mode)."""
+    return cell.experiment, cell.task, cell.mode
+
+
+def reference_cells(cells: Sequence[CellStats],
+                    baseline: str | None = None) -> dict[tuple[str, str, str], CellStats]:
+    """The reference cell of each group (:func:`group_key`).
+
+    In each group, the first cell (in the order of ``cells``) whose label is ``baseline``, else
+    the first whose planner is ``baseline``, else the group's first cell (also when ``baseline`` is
+    None).
+
+    Args:
+        cells: the cells, e.g. of :func:`~franka_icem.experiments.cells.aggregate`.
+        baseline: a cell label or planner name, or None.
+
+    Returns:
+        The reference of every group, groups in the order of their first cell.
+
+    Raises:
+        ConfigError: if ``baseline`` matches no cell's label or planner at all (a typo), naming the
+            labels and planners there are.
+    """
+    groups: dict[tuple[str, str, str], list[CellStats]] = {}
+    for c in cells:
+        groups.setdefault(group_key(c), []).append(c)
+    if baseline is not None and not any(baseline in (c.label, c.planner) for c in cells):
+        labels = ", ".join(repr(x) for x in dict.fromkeys(c.label for c in cells))
+        planners = ", ".join(dict.fromkeys(c.planner for c in cells))
+        raise ConfigError(f"baseline {baseline!r} is no cell's label or planner; labels: {labels}; "
+                          f"planners: {planners}")
+    refs: dict[tuple[str, str, str], CellStats] = {}
+    for key, group in groups.items():
+        match = None
+        if baseline is not None:
+            match = next((c for c in group if c.label == baseline), None) or next(
+                (c for c in group if c.planner == baseline), None)
+            if match is None:
+                log.warning("%s / %s / %s: no cell labelled or planned %r; the reference is its first "
+                            "cell %r", *key, baseline, group[0].label)
+        refs[key] = match or group[0]
+    return refs
+
+
+def compare_with_references(cells: Sequence[CellStats], baseline: str | None = None) -> list[Comparison]:
+    """Every cell compared with its group's reference (:func:`reference_cells`).
+
+    Plan-mode groups give one comparison per cell (twin success), pipeline-mode groups two (twin,
+    then FR3 success). A group of one cell gives none.
+
+    Args:
+        cells: the cells, e.g. of :func:`~franka_icem.experiments.cells.aggregate`.
+        baseline: a cell label or planner name naming each group's reference, or None for each
+            group's first cell.
+
+    Returns:
+        The comparisons, in the order of ``cells``.
+
+    Raises:
+        ConfigError: if ``baseline`` matches no cell's label or planner.
+    """
+    refs = reference_cells(cells, baseline)
+    out = []
+    for c in cells:
+        ref = refs[group_key(c)]
+        if ref is c:
+            continue
+        for measure in ("twin", "fr3") if c.mode == "pipeline" else ("twin",):
+            out.append(compare_cells(c, ref, measure))
+    return out
