@@ -21,6 +21,15 @@ from numpy.typing import NDArray
 from franka_icem.cartesian_plan import CartesianPlan
 from franka_icem.contact_rules import CLEARANCE, HandEvent, grasp_windows
 from franka_icem.errors import ConfigError
+from franka_icem.matched_transfer import (
+    MatchedLibrary,
+    MatchedSource,
+    is_matched,
+    matched_identity,
+    matched_library,
+    parse_matched,
+    upstream_twin,
+)
 from franka_icem.planners import (
     PLANNER_NAMES,
     MPCProgress,
@@ -52,6 +61,8 @@ __all__ = [
     "TaskPlanConfig",
     "TwinRun",
     "make_twin_problem",
+    "matched_source_identity",
+    "matched_upstream_request",
     "plan_task",
     "twin_workspace",
 ]
@@ -109,8 +120,10 @@ class TaskPlanConfig:
         task: task name.
         planner: ``rs``, ``cem``, ``icem`` or ``icem-tl`` (None: the task's default).
         reward: reward kind (None: the task's default).
-        transfer_from: upstream library, a task name or a ``.npz`` path (icem-tl only; None:
-            the task's default).
+        transfer_from: upstream library, a task name or a ``.npz`` path, or
+            ``matched:<upstream>`` (e.g. ``matched:pick_and_place`` for stack): the upstream
+            task solved on this episode's own object 0 and goal 0, built and cached per episode
+            (:mod:`franka_icem.matched_transfer`; icem-tl only; None: the task's default).
         config: planner settings (None: the task's default).
         seed: episode seed (where objects and goals are), and the planner's seed unless
             ``planner_seed`` is given.
@@ -163,8 +176,10 @@ class TaskPlanConfig:
         elif transfer is None:
             raise ConfigError(
                 f"planner 'icem-tl' needs --transfer-from for task {self.task!r} "
-                "(an upstream task name or a library path)"
+                "(an upstream task name, a library path or matched:<upstream>)"
             )
+        elif is_matched(transfer):
+            parse_matched(transfer, self.task)
         if self.settle_steps < 0:
             raise ConfigError(f"settle_steps must be >= 0, got {self.settle_steps}")
         if not (np.isfinite(self.rest_time) and 0.0 <= self.rest_time <= 5.0):
@@ -420,32 +435,36 @@ def _file_hash(path: Path | None) -> str | None:
 
 
 def plan_task(
-    request: TaskPlanConfig, progress: Callable[[MPCProgress], None] | None = None
+    request: TaskPlanConfig, progress: Callable[[MPCProgress], None] | None = None, *,
+    twin_config: TwinConfig | None = None, episode: Episode | None = None,
 ) -> PlanResult:
     """Run MPC in the twin until success or the episode limit.
 
     Args:
         request: what to plan (None fields take the task's defaults).
         progress: called after every control step.
+        twin_config: the twin to plan in, instead of reading ``request.twin`` (or the task's
+            default file); it must be a twin of ``request.task``.
+        episode: the episode to plan (set with ``TwinEnv.reset_to``), instead of the one drawn
+            from ``request.seed``; it must be an episode of ``request.task``. The seed still
+            seeds the planner (unless ``planner_seed`` is given).
 
     Returns:
         The plan (saved by the caller), the episode and, if asked, the transfer library.
 
     Raises:
         ConfigError: unknown task/planner/reward, a missing transfer library or one recorded in
-            another workspace.
+            another workspace, a twin or episode of another task.
     """
     req = request.resolved()
     assert req.config is not None and req.planner is not None and req.reward is not None
-    cfg = load_twin(req.twin) if req.twin is not None else default_twin(req.task)
-    task = get_task(req.task)
-    env = TwinEnv(cfg, task)
-    episode = env.reset(req.seed)
+    cfg, env, episode = _twin_and_episode(req, twin_config, episode)
+    task = env.task
     problem = make_twin_problem(env, task, episode, req.reward)
     max_steps = req.max_steps or task.default_episode_length
     workspace = twin_workspace(cfg)
 
-    library, library_path = _transfer_library(req, workspace)
+    library, library_path, source = _transfer_library(req, cfg, episode, workspace)
     planner = make_planner(
         req.planner, problem, req.config,
         seed=req.seed if req.planner_seed is None else req.planner_seed,
@@ -473,7 +492,8 @@ def plan_task(
     metadata = _plan_metadata(
         req, cfg, workspace, episode, result, library_path=library_path, tail=tail,
         task_success=task_success, contacts=contacts, robust=robust,
-        final_errors=_final_errors(env, episode), max_steps=max_steps, wall=wall)
+        final_errors=_final_errors(env, episode), max_steps=max_steps, wall=wall,
+        transfer=source, twin_given=twin_config is not None)
     plan = CartesianPlan(
         tcp=np.asarray(system.tcp),
         # with the blocking hand, the command the twin applied (a command issued while the hand
@@ -503,26 +523,118 @@ def plan_task(
     )
 
 
+def _twin_and_episode(req: TaskPlanConfig, twin_config: TwinConfig | None,
+                      episode: Episode | None) -> tuple[TwinConfig, TwinEnv, Episode]:
+    """The twin description, the twin and the episode of a request: ``twin_config`` or the
+    request's file, ``episode`` (set with ``reset_to``) or the one drawn from the seed.
+
+    Raises:
+        ConfigError: for a twin or episode of another task than the request's.
+    """
+    if twin_config is not None and twin_config.task != req.task:
+        raise ConfigError(f"plan_task got a twin for task {twin_config.task!r} to plan task "
+                          f"{req.task!r}")
+    if episode is not None and episode.task != req.task:
+        raise ConfigError(f"plan_task got an episode of task {episode.task!r} to plan task "
+                          f"{req.task!r}")
+    if twin_config is not None:
+        cfg = twin_config
+    else:
+        cfg = load_twin(req.twin) if req.twin is not None else default_twin(req.task)
+    env = TwinEnv(cfg, get_task(req.task))
+    if episode is None:
+        episode = env.reset(req.seed)
+    else:
+        env.reset_to(episode)
+    return cfg, env, episode
+
+
+MATCHED_ELITES = 20
+"""Elites recorded per step by a matched upstream run (``transfer build``'s default)."""
+
+
+def matched_upstream_request(source: MatchedSource, seed: int, threads: int = 0) -> TaskPlanConfig:
+    """The request that solves a matched source's upstream episode: the upstream task's default
+    planner, reward, settings and episode limit, as ``franka-icem transfer build`` plans it
+    (K = :data:`MATCHED_ELITES`), seeded with the downstream episode's ``seed``; independent of
+    the downstream planner's settings, so all cells of one seed share one library."""
+    d = TASK_DEFAULTS[source.upstream]
+    return TaskPlanConfig(
+        task=source.upstream, planner=d.planner, reward=d.reward,
+        config=d.config.replace(elites=MATCHED_ELITES, threads=threads), seed=seed,
+        max_steps=d.max_steps, record_transfer=True,
+    ).resolved()
+
+
+def _request_identity(req: TaskPlanConfig) -> dict[str, Any]:
+    """What of a resolved upstream request decides its library, without the seed."""
+    assert req.config is not None
+    return {"task": req.task, "planner": req.planner, "reward": req.reward,
+            "planner_config": req.config.identity(), "max_steps": req.max_steps,
+            "settle_steps": req.settle_steps, "rest_time": req.rest_time,
+            "success_margin": req.success_margin}
+
+
+def matched_source_identity(request: TaskPlanConfig) -> str:
+    """sha256 of what a ``matched:<upstream>`` request's libraries depend on besides the seed
+    (:func:`~franka_icem.matched_transfer.matched_identity`): the experiments' input hash of a
+    matched source, the same for every seed of a cell.
+
+    Raises:
+        ConfigError: if the request does not name a matched source for its task.
+    """
+    req = request.resolved()
+    if req.transfer_from is None or not is_matched(req.transfer_from):
+        raise ConfigError(f"transfer_from {req.transfer_from!r} is not a matched source")
+    source = parse_matched(req.transfer_from, req.task)
+    cfg = load_twin(req.twin) if req.twin is not None else default_twin(req.task)
+    identity = matched_identity(source, upstream_twin(cfg, source),
+                                _request_identity(matched_upstream_request(source, 0)))
+    text = json.dumps(identity, sort_keys=True, separators=(",", ":"), default=str)
+    return hashlib.sha256(text.encode()).hexdigest()
+
+
+def _matched_library(req: TaskPlanConfig, cfg: TwinConfig, episode: Episode) -> MatchedLibrary:
+    """The matched library of this episode: cached, or planned now by :func:`plan_task`."""
+    assert req.transfer_from is not None and req.config is not None
+    source = parse_matched(req.transfer_from, req.task)
+    up_req = matched_upstream_request(source, req.seed, threads=req.config.threads)
+
+    def build(twin: TwinConfig, up_episode: Episode) -> TransferLibrary:
+        result = plan_task(up_req, twin_config=twin, episode=up_episode)
+        assert result.library is not None  # record_transfer: at least one step is recorded
+        return result.library
+
+    return matched_library(source, cfg, episode, build=build, request=_request_identity(up_req),
+                           seed=req.seed)
+
+
 def _transfer_library(
-    req: TaskPlanConfig, workspace: dict[str, Any],
-) -> tuple[TransferLibrary | None, Path | None]:
-    """(the transfer library icem-tl starts from, its file); (None, None) for other planners.
+    req: TaskPlanConfig, cfg: TwinConfig, episode: Episode, workspace: dict[str, Any],
+) -> tuple[TransferLibrary | None, Path | None, dict[str, Any] | None]:
+    """(the transfer library icem-tl starts from, its file, where it came from for the plan's
+    metadata); (None, None, None) for other planners. A ``matched:<upstream>`` source is read
+    from its cache or built now for this episode (:func:`_matched_library`).
 
     Raises:
         ConfigError: for a library recorded in another workspace than this twin's.
     """
-    library: TransferLibrary | None = None
-    library_path: Path | None = None
-    if req.planner == "icem-tl":
-        assert req.transfer_from is not None
+    if req.planner != "icem-tl":
+        return None, None, None
+    assert req.transfer_from is not None
+    if is_matched(req.transfer_from):
+        matched = _matched_library(req, cfg, episode)
+        library, library_path, source = matched.library, matched.path, matched.describe()
+    else:
         library_path = resolve_transfer_library(req.transfer_from)
         library = load_transfer_library(library_path)
-        if library.workspace_id != workspace_hash(workspace):
-            raise ConfigError(
-                f"transfer library {str(library_path)!r} was recorded in another workspace "
-                f"({library.workspace}) than this twin ({workspace}); rebuild it for this twin"
-            )
-    return library, library_path
+        source = {"kind": "library", "library": str(library_path)}
+    if library.workspace_id != workspace_hash(workspace):
+        raise ConfigError(
+            f"transfer library {str(library_path)!r} was recorded in another workspace "
+            f"({library.workspace}) than this twin ({workspace}); rebuild it for this twin"
+        )
+    return library, library_path, source
 
 
 def _come_to_rest(system: TwinRun, rest_time: float) -> Array:
@@ -543,11 +655,21 @@ def _plan_metadata(
     req: TaskPlanConfig, cfg: TwinConfig, workspace: dict[str, Any], episode: Episode,
     result: MPCResult, *, library_path: Path | None, tail: Array, task_success: bool,
     contacts: ContactRecord, robust: dict[str, Any] | None, final_errors: Array, max_steps: int,
-    wall: float,
+    wall: float, transfer: dict[str, Any] | None = None, twin_given: bool = False,
 ) -> dict[str, Any]:
-    """The plan's metadata: the request, the twin, the episode, the outcome and its cost."""
+    """The plan's metadata: the request, the twin, the episode, the outcome and its cost.
+
+    ``transfer`` says where icem-tl's library came from (``kind`` ``library`` or ``matched``,
+    the file; for a matched one its key, whether it was built now, the upstream outcome and what
+    it was matched to); ``twin_given``: the twin came as a description, not from a file."""
     assert req.config is not None
     twin_file = req.twin
+    if twin_given:
+        origin = f"{cfg.description} (from {cfg.source})" if cfg.source else cfg.description
+        twin_fields: dict[str, Any] = {"twin_file": origin, "twin_sha256": cfg.source_sha256}
+    else:
+        twin_fields = {"twin_file": str(twin_file) if twin_file else f"scenes/{req.task}.toml (default)",
+                       "twin_sha256": _file_hash(twin_file)}
     metadata: dict[str, Any] = {
         "seed": req.seed,
         "planner_seed": req.seed if req.planner_seed is None else req.planner_seed,
@@ -555,8 +677,8 @@ def _plan_metadata(
         "planner_config": req.config.to_dict(),
         "reward": req.reward,
         "transfer_from": str(library_path) if library_path else None,
-        "twin_file": str(twin_file) if twin_file else f"scenes/{req.task}.toml (default)",
-        "twin_sha256": _file_hash(twin_file),
+        "transfer": _jsonable(transfer) if transfer is not None else None,
+        **twin_fields,
         "twin": _jsonable(asdict(cfg)),
         "workspace": workspace,
         "episode": episode.to_dict(),

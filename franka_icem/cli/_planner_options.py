@@ -20,7 +20,10 @@ PlannerOption = Annotated[str | None, typer.Option(
     "--planner", "-p",
     help=f"Planner: {', '.join(PLANNER_NAMES)} (default: the task's, see `franka-icem tasks`).")]
 TransferOption = Annotated[str | None, typer.Option(
-    "--transfer-from", help="Upstream transfer library for icem-tl: a task name or an .npz path.")]
+    "--transfer-from",
+    help="Upstream transfer library for icem-tl: a task name, an .npz path, or matched:<upstream> "
+         "(e.g. matched:pick_and_place for stack: the upstream task solved on this episode's own "
+         "object 0 and goal 0, cached under trajectories/transfer/matched/).")]
 RewardOption = Annotated[str | None, typer.Option(
     "--reward", help="Reward kind: dense, sparse; staged (default), redesigned (the paper's "
                      "exact form), redesigned_smooth for stack/shelf.")]

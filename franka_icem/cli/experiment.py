@@ -43,7 +43,8 @@ def experiment(
     reward: Annotated[list[str] | None, typer.Option(
         "--reward", help="Reward kind(s), e.g. dense, staged, redesigned (default: the task's).")] = None,
     transfer_from: Annotated[list[str] | None, typer.Option(
-        "--transfer-from", help="Upstream library/libraries for icem-tl: task names or .npz paths.")] = None,
+        "--transfer-from", help="Upstream library/libraries for icem-tl: task names, .npz paths or "
+                                 "matched:<upstream> (solved on each episode's own scene).")] = None,
     samples: Annotated[list[int] | None, typer.Option(
         "--samples", help="Population size(s) N, repeatable.")] = None,
     elites: Annotated[list[int] | None, typer.Option(

@@ -112,6 +112,12 @@ def plan(
         f"{verdict} after {result.plan.num_steps} steps in {meta['wall_time_s']:.1f} s "
         f"({result.physics_steps_per_s:,.0f} physics steps/s); plan written to {escape(str(path))}"
     )
+    source = meta.get("transfer") or {}
+    if source.get("kind") == "matched":
+        how = "built now" if source["built"] else "from the cache"
+        solved = "solved" if source["upstream_success"] else "NOT solved (its elites used anyway)"
+        console.print(f"matched transfer library ({how}, upstream {solved}): "
+                      f"{escape(source['library'])}")
     robust = meta.get("robust")
     if robust:
         console.print(f"robust planning: the plan solves the task in {robust['worlds_solved']} of "

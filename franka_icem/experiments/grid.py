@@ -47,8 +47,9 @@ from typing import Any
 from franka_icem.errors import ConfigError
 from franka_icem.fetch import FETCH_TASK_NAMES, FetchPlanConfig, fetch_assets_dir, get_fetch_task
 from franka_icem.io_utils import load_toml_input, sha256_file
+from franka_icem.matched_transfer import is_matched
 from franka_icem.paths import scenes_dir
-from franka_icem.plan_task import TASK_DEFAULTS, TaskPlanConfig
+from franka_icem.plan_task import TASK_DEFAULTS, TaskPlanConfig, matched_source_identity
 from franka_icem.planners import PLANNER_NAMES, PlannerConfig, resolve_transfer_library
 from franka_icem.planners.config_file import planner_config_from_dict
 from franka_icem.tasks import TASK_NAMES, TASKS, check_task_name
@@ -417,13 +418,13 @@ class ExperimentSpec:
         req = _episode_request(values, merged, seed, where)
         assert req.planner is not None and req.reward is not None and req.config is not None
         inputs: dict[str, str] = {}
+        twin, twin_file = self._twin_file(merged.get("twin"), task, where)
         if req.transfer_from is not None:
             try:
-                inputs["transfer"] = _sha256(resolve_transfer_library(req.transfer_from))
+                inputs["transfer"] = _transfer_input(req, twin)
             except ConfigError as exc:
                 raise ConfigError(f"{where}: {exc}") from exc
         steps = req.max_steps if req.max_steps is not None else TASKS[task].default_episode_length
-        twin, twin_file = self._twin_file(merged.get("twin"), task, where)
         inputs["twin"] = _sha256(twin_file)
         fields = {
             "task": task, "planner": req.planner, "reward": req.reward,
@@ -518,6 +519,18 @@ def _episode_request(values: Mapping[str, Any], merged: Mapping[str, Any], seed:
         raise ConfigError(f"{where}: task {task!r} has no reward kind {req.reward!r}; valid kinds: "
                           f"{', '.join(kinds)}")
     return req
+
+
+def _transfer_input(req: TaskPlanConfig, twin: str | None) -> str:
+    """The input hash of an episode's transfer source: the library file's sha256, or for
+    ``matched:<upstream>`` the hash of what its per-episode libraries depend on besides the seed
+    (the same for every seed, so a cell's episodes share a ``cell_id``; the libraries are built
+    when the episodes run)."""
+    assert req.transfer_from is not None
+    if is_matched(req.transfer_from):
+        return "matched:" + matched_source_identity(
+            dataclasses.replace(req, twin=Path(twin) if twin is not None else None))
+    return _sha256(resolve_transfer_library(req.transfer_from))
 
 
 def _episode_label(label: str | None, fields: Mapping[str, Any], where: str) -> str:
