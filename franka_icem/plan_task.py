@@ -36,6 +36,7 @@ from franka_icem.planners import (
     Planner,
     PlannerConfig,
     RolloutProblem,
+    SimView,
     TransferLibrary,
     TransferRecorder,
     load_transfer_library,
@@ -250,21 +251,22 @@ def make_twin_problem(env: TwinEnv, task: Task, episode: Episode, reward: str) -
     """The planner's view of a twin episode: model, action mapping and batched reward."""
     task._check_kind(reward)
 
-    def action_to_ctrl(qpos: Array, qvel: Array, ctrl: Array, action: Array) -> Array:
-        return env.action_to_ctrl(qpos, qvel, ctrl, action)
+    def apply_action(sim: SimView, action: Array) -> None:
+        env.apply_action(sim.qpos, sim.qvel, sim.ctrl, sim.state("act"), action)
 
     def reward_fn(qpos: Array, qvel: Array, actions: Array) -> Array:
         return task.reward(env.decode(qpos, qvel), episode, reward)
 
     return RolloutProblem(
         model=env.model,
-        action_to_ctrl=action_to_ctrl,
+        action_to_ctrl=None,
         reward=reward_fn,
         action_low=env.action_low,
         action_high=env.action_high,
         substeps=env.substeps,
         name=f"{task.name}/{reward}",
         perturb=env.perturb_states,
+        apply_action=apply_action,
     )
 
 

@@ -461,6 +461,55 @@ def test_setdown_brake_caps_only_the_descent_of_a_held_object(env: TwinEnv) -> N
     assert_allclose(-down * lag + down ** 2 / (2 * a), 0.01, rtol=1e-6)
 
 
+def _turn_back_after_a_block(env: TwinEnv) -> np.ndarray:
+    """Drive the open hand at full speed into the front of shelf1's lowest board for 1 s (its
+    housing stops at the board's clearance copy), then ask for full speed away: how far [m] it
+    has come back after each of the next 6 control steps."""
+    env.reset(0)
+    d = env.data
+    start = np.array([0.455, 0.02, 0.06])
+    d.qpos[env.slide_qpos_idx] = start
+    d.act[env.slide_act_idx] = start
+    d.qpos[env.object_qpos_idx[0, :3]] = [0.36, -0.25, 0.025]  # the block out of the way
+    mujoco.mj_forward(env.model, d)
+    for _ in range(25):
+        env.step(np.array([0.0, 1.0, 0.0, 1.0]))
+    blocked = env.tcp[1]
+    back = []
+    for _ in range(6):
+        env.step(np.array([0.0, -1.0, 0.0, 1.0]))
+        back.append(blocked - env.tcp[1])
+    return np.array(back)
+
+
+def test_a_blocked_hand_turns_back_at_once() -> None:
+    """target_lead (anti-windup): a hand held against an obstacle keeps neither a target that ran
+    on nor a command it could not follow, so it turns back within three steps of a reversed
+    request; without it the target is 0.27 m ahead and the hand stands still."""
+    back = _turn_back_after_a_block(_variant("shelf1"))
+    assert back[1] < 1e-6 < back[2] and back[5] > 0.005, back  # the 3rd step moves it
+    stuck = _turn_back_after_a_block(_variant("shelf1", target_lead=0.0))
+    assert np.all(np.abs(stuck) < 1e-4), stuck
+
+
+def test_anti_windup_leaves_free_motion_alone() -> None:
+    """Random full actions with reversals in free space (the reach twin, up to the workspace
+    bounds): the TCP path with anti-windup is the one without, exactly."""
+    paths = []
+    for lead in (0.003, 0.0):
+        env = _variant("reach", target_lead=lead)
+        rng = np.random.default_rng(3)
+        env.reset(3)
+        path = []
+        for t in range(80):
+            if t % 2 == 0:
+                a = rng.uniform(-1, 1, 4) if t % 4 else rng.choice([-1.0, 1.0], size=4)
+            env.step(a)
+            path.append(env.tcp.copy())
+        paths.append(np.array(path))
+    assert_allclose(paths[0], paths[1], atol=0)
+
+
 def test_perturb_states_moves_only_free_objects_a_little() -> None:
     """Robust planning's variations: objects away from the fingers move by at most two stds in xy
     and turn about z by at most two stds; an object at the fingers, the hand and the rest of the

@@ -166,6 +166,21 @@ class PhysicsConfig:
             contact, and its fingers squeeze with ``gripper_force``; the FR3 hand squeezes with
             20 N, so a block pressed or landed fast slid up between the FR3's fingers until the
             housing touched it (shelf1 seed 5, shelf2 seeds 3 and 8 of the session-8 sweep).
+        target_lead: [m] with ``tcp_limits``, anti-windup of the slide servos: at each control
+            step their targets (the integrated commanded velocity) are kept within
+            ``target_lead`` plus the servo's lag times the TCP's speed (``2 zeta / w |v|``) of the
+            TCP along each axis, and the previous commanded velocity the next one changes from
+            is clipped to within two steps' change (``2 tcp_max_accel control_dt``) of the TCP's
+            actual velocity. Without it a blocked hand (against a board's clearance copy, a
+            block on its support) keeps a target that runs on at the commanded velocity and a
+            command it cannot follow, and answers a reversed request only once both have come
+            back: in a shelf2 plan (seed 2, session 10) the x target ran 222 mm past the TCP
+            wedged against the upper board, and the hand stood still for 330 control steps
+            whatever the planner asked. In free motion the target leads by at most 1.1 mm more
+            than the lag term and the velocity by at most 1.7 steps' change (random full actions
+            with reversals, at the workspace bounds too), so 3 mm and two steps leave free motion
+            alone; a blocked servo still presses with its ``tcp_force`` (3 mm of
+            lead is 100 N of spring). 0 switches both off.
     """
 
     timestep: float = 0.002
@@ -194,6 +209,7 @@ class PhysicsConfig:
     housing_clearance: float = 0.008
     release_height: float = 0.01
     setdown_brake: bool = True
+    target_lead: float = 0.003
 
     @property
     def control_dt(self) -> float:

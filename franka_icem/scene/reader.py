@@ -89,6 +89,7 @@ def _read_physics(t: TomlTable | None) -> PhysicsConfig:
         housing_clearance=t.number("housing_clearance", 0.008, lo=0.0, hi=0.05, unit="m"),
         release_height=t.number("release_height", 0.01, lo=0.0, hi=0.5, unit="m"),
         setdown_brake=t.boolean("setdown_brake", True),
+        target_lead=t.number("target_lead", 0.003, lo=0.0, hi=0.5, unit="m"),
     )
     t.finish()
     return cfg

@@ -148,10 +148,13 @@ class TwinEnv:
         self.housing_clearance = cfg.physics.housing_clearance if braked else 0.0
         self.release_height = cfg.physics.release_height if self.gripper_binary and n_obj else 0.0
         self.setdown_braked = self.tcp_limits and self.release_height > 0.0 and cfg.physics.setdown_brake
+        self.target_lead = cfg.physics.target_lead if self.tcp_limits else 0.0
         layers = cfg.shelf.layers if cfg.shelf is not None else ()
         self._boards = [(b.center[0], b.center[1], 0.5 * b.size[0], 0.5 * b.size[1], b.top_z) for b in layers]
         ph = cfg.physics
-        self._stop_delay = ph.control_dt + 2.0 * ph.tcp_damping_ratio / ph.tcp_bandwidth
+        self._servo_lag = 2.0 * ph.tcp_damping_ratio / ph.tcp_bandwidth
+        """[s] how far the slide servos' targets lead the TCP per m/s of its speed."""
+        self._stop_delay = ph.control_dt + self._servo_lag
         """[s] how long a commanded velocity goes on moving the TCP: the control step plus the
         servo's lag behind its target."""
         self.gripper_ctrl_idx = int(m.actuator("fr3_gripper").id)
@@ -257,7 +260,7 @@ class TwinEnv:
         if a.shape != (4,) or not np.all(np.isfinite(a)):
             raise ConfigError(f"action must be 4 finite numbers, got {a!r}")
         d = self.data
-        d.ctrl[:] = self.action_to_ctrl(d.qpos, d.qvel, d.ctrl, a)
+        self.apply_action(d.qpos, d.qvel, d.ctrl, d.act, a)
         if after_substep is None:
             mujoco.mj_step(self.model, self.data, nstep=self.substeps)
         else:
@@ -300,6 +303,37 @@ class TwinEnv:
         return float(np.sum(self.data.qpos[self.finger_qpos_idx]))
 
     # -- vectorised helpers ---------------------------------------------------------------------
+    def apply_action(self, qpos: Array, qvel: Array, ctrl: Array, act: Array, action: Array) -> None:
+        """One control step's action, written into the state in place (any leading shape): the
+        controls of :meth:`action_to_ctrl` into ``ctrl`` and the servo targets in ``act`` kept
+        near the TCP (:meth:`limit_target_lead`). What :meth:`step` does
+        and what the planner's rollouts do.
+
+        Args:
+            qpos: (..., nq); qvel: (..., nv).
+            ctrl: (..., nu) the previous step's controls, overwritten.
+            act: (..., na) the actuator activations, the slide targets clipped in place.
+            action: (..., 4) actions in [-1, 1].
+        """
+        ctrl[...] = self.action_to_ctrl(qpos, qvel, ctrl, action)
+        if self.target_lead > 0.0:
+            self.limit_target_lead(qpos, qvel, act)
+
+    def limit_target_lead(self, qpos: Array, qvel: Array, act: Array) -> None:
+        """Clip the slide servos' targets (``act``) along each axis to within ``target_lead``
+        plus the servo's lag times the TCP's speed of the TCP, in place (anti-windup;
+        :class:`~franka_icem.scene.config.PhysicsConfig`).
+
+        Args:
+            qpos: (..., nq); qvel: (..., nv).
+            act: (..., na) actuator activations.
+        """
+        tcp = np.asarray(qpos)[..., self.slide_qpos_idx]
+        v_tcp = np.abs(np.asarray(qvel)[..., self.slide_dof_idx])
+        lead = self.target_lead + self._servo_lag * v_tcp
+        idx = self.slide_act_idx
+        act[..., idx] = np.clip(act[..., idx], tcp - lead, tcp + lead)
+
     def action_to_ctrl(self, qpos: Array, qvel: Array, ctrl: Array, action: Array) -> Array:
         """Map actions to actuator controls for many states at once (pure numpy).
 
@@ -356,6 +390,13 @@ class TwinEnv:
             busy = change & (arm | fingers)
         if self.tcp_limits:
             v_prev = ctrl[..., self.slide_ctrl_idx]
+            if self.target_lead > 0.0:
+                # anti-windup: a blocked TCP does not keep the command it cannot follow; the
+                # next command changes from within two steps' change of the TCP's own velocity
+                # (free motion, reversals and workspace bounds included, lags by at most 1.7)
+                v_tcp = np.asarray(qvel, dtype=np.float64)[..., self.slide_dof_idx]
+                dv = 2.0 * self.tcp_max_accel * self.control_dt
+                v_prev = np.clip(v_prev, v_tcp - dv, v_tcp + dv)
             v = self.commanded_velocity(tcp, v_prev, np.where(hold[..., None], 0.0, step / self.control_dt))
             if self.housing_clearance > 0.0:
                 v = self.housing_brake(qpos, v)
