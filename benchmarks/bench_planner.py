@@ -46,8 +46,8 @@ def bench_raw(env: TwinEnv, nsim: int, horizon: int, threads: int, repeats: int)
     for _ in range(repeats):
         batch.state[:] = state
         for _t in range(horizon):
-            ctrl[:] = env.action_to_ctrl(batch.bind("qpos"), batch.bind("qvel"), ctrl,
-                                         rng.uniform(-1, 1, (nsim, 4)))
+            env.apply_action(batch.bind("qpos"), batch.bind("qvel"), ctrl, batch.bind("act"),
+                             rng.uniform(-1, 1, (nsim, 4)))
             batch.step(ids, nstep=env.substeps)
             steps += nsim * env.substeps
     return steps / (time.perf_counter() - t0)
@@ -65,7 +65,7 @@ def bench_naive(env: TwinEnv, nsim: int, horizon: int, reward, repeats: int) -> 
             mujoco.mj_setState(model, data, state, spec)
             qs, vs = [], []
             for _t in range(horizon):
-                data.ctrl[:] = env.action_to_ctrl(data.qpos, data.qvel, data.ctrl, rng.uniform(-1, 1, 4))
+                env.apply_action(data.qpos, data.qvel, data.ctrl, data.act, rng.uniform(-1, 1, 4))
                 for _s in range(env.substeps):
                     mujoco.mj_step(model, data)
                 qs.append(data.qpos.copy())

@@ -22,7 +22,7 @@ def physics_rate(env: TwinEnv, control_steps: int = 400) -> float:
     actions = rng.uniform(-1.0, 1.0, size=(control_steps, 4))
     start = time.perf_counter()
     for a in actions:
-        env.data.ctrl[:] = env.action_to_ctrl(env.data.qpos, env.data.qvel, env.data.ctrl, a)
+        env.apply_action(env.data.qpos, env.data.qvel, env.data.ctrl, env.data.act, a)
         mujoco.mj_step(env.model, env.data, nstep=env.substeps)
     return control_steps * env.substeps / (time.perf_counter() - start)
 

@@ -242,7 +242,7 @@ def render_plan_video(plan: CartesianPlan, twin: TwinConfig, path: str | Path,
         step = 0
         yield from due(step)
         for t in range(plan.num_steps):
-            d.ctrl[:] = env.action_to_ctrl(d.qpos, d.qvel, d.ctrl, plan.actions[t])
+            env.apply_action(d.qpos, d.qvel, d.ctrl, d.act, plan.actions[t])
             for _ in range(env.substeps):
                 mujoco.mj_step(m, d)
                 step += 1
