@@ -63,6 +63,15 @@ def _half_extents(obj: ObjectConfig) -> tuple[float, float, float]:
 
 logger = logging.getLogger(__name__)
 
+
+def _stopping_speed(distance: NDArray[np.float64], accel: NDArray[np.float64] | float,
+                    delay: float) -> NDArray[np.float64]:
+    """[m/s] the largest speed from which the TCP still stops within ``distance`` [m]: it goes on
+    for ``delay`` [s] (the control step and the servo's lag) and then brakes at ``accel``,
+    ``v T + v^2 / (2 a) <= d``."""
+    return -accel * delay + np.sqrt((accel * delay) ** 2 + 2.0 * accel * distance)
+
+
 Array = NDArray[np.float64]
 
 STATE_SPEC = mujoco.mjtState.mjSTATE_INTEGRATION
@@ -475,7 +484,7 @@ class TwinEnv:
         held = self.objects_held(qpos)
         # the speed from which the TCP still stops short of the clearance: it travels on for the
         # control step and the servo's lag (T) before braking at a_max: v T + v^2 / (2 a) <= d
-        room = -a * lag + np.sqrt((a * lag) ** 2 + 2.0 * a * np.maximum(gap - c, 0.0))  # (..., n, 3)
+        room = _stopping_speed(np.maximum(gap - c, 0.0), a, lag)  # (..., n, 3)
         for i in range(3):
             others = [j for j in range(3) if j != i]
             facing = near[..., others[0]] & near[..., others[1]] & ~held  # (..., n)
@@ -530,7 +539,7 @@ class TwinEnv:
             return out
         gap = np.maximum(self._height_above_support(qpos, whole_footprint=True), 0.0)
         a, lag = self.tcp_max_accel[2], self._stop_delay
-        room = -a * lag + np.sqrt((a * lag) ** 2 + 2.0 * a * gap)  # (..., n)
+        room = _stopping_speed(gap, a, lag)  # (..., n)
         cap = np.min(np.where(held, room, np.inf), axis=-1)
         out[..., 2] = np.maximum(out[..., 2], -cap)
         return out
