@@ -231,8 +231,10 @@ def test_transfer_score_of_the_shipped_libraries_for_stack() -> None:
               for name in ("pick_and_place", "slide")}
     assert scores["pick_and_place"].per_seed.shape == (6,)
     assert scores["slide"].mean > 0.0 > scores["pick_and_place"].mean
-    # 0.5148 and -0.9577 with the 2 ms stack twin; the 4 ms twin (issue 19) moves them by 0.004
-    assert scores["slide"].mean == pytest.approx(0.5168, abs=1e-3)
+    # 0.5148 and -0.9577 with the 2 ms stack twin; the 4 ms twin (issue 19) moves them by 0.004,
+    # the servo anti-windup (session 10, a hand that pushes against a block turns back sooner)
+    # slide's from 0.5168 to 0.5155
+    assert scores["slide"].mean == pytest.approx(0.5155, abs=1e-3)
     assert scores["pick_and_place"].mean == pytest.approx(-0.9534, abs=1e-3)
 
 
