@@ -335,7 +335,7 @@ def test_ctrl_c_during_a_segment_ends_at_rest(exported: Path, tmp_path: Path,
         if line.startswith("segment 1/"):
             break
         assert time.monotonic() < deadline, "".join(out)
-    time.sleep(0.6)  # well inside segment 1 (1.8 s)
+    time.sleep(0.3)  # well inside segment 1 (1.2 s with the session-10 twin's scripted plan)
     proc.send_signal(signal.SIGINT)
     rest, _ = proc.communicate(timeout=60)
     text = "".join(out) + rest
