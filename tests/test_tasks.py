@@ -114,6 +114,7 @@ def test_sampling_rules_hold(name: str) -> None:
                 need = max(s.min_object_distance,
                            obj.footprint_radius + cfg.objects[j].footprint_radius)
                 assert np.linalg.norm(xy[i] - xy[j]) >= need
+                assert not np.all(np.abs(xy[i] - xy[j]) < s.object_keepout)  # no neighbour under the hand
             if cfg.shelf is not None:
                 for layer in cfg.shelf.layers:
                     assert not layer.contains_xy(xy[i], margin=-obj.footprint_radius)
@@ -147,6 +148,15 @@ def test_sampling_rules_hold(name: str) -> None:
         assert 0.35 < in_air / len(RNG_SEEDS) < 0.65  # half of the goals in the air
     elif name != "reach":
         assert in_air == 0 or name.startswith("shelf")
+
+
+def test_the_multi_block_scenes_keep_a_neighbour_from_under_the_grasping_hand() -> None:
+    """object_keepout: with the scenes' (0.07, 0.14), no block starts under the hand housing's or
+    a finger's footprint while the hand grasps another (stack3 seed 2 had block 2 76 mm beside
+    block 0 in y, and the finger brake stopped the scripted grasp on block 2's top)."""
+    for name in ("stack", "stack3", "shelf2"):
+        assert default_twin(name).sampling.object_keepout == (0.07, 0.14), name
+    assert default_twin("pick_and_place").sampling.object_keepout == (0.0, 0.0)
 
 
 def test_impossible_separation_raises() -> None:

@@ -138,6 +138,111 @@ def test_the_hand_closes_only_around_an_object(env: TwinEnv) -> None:
     assert not env.object_between_fingers(q)
 
 
+def test_a_close_with_only_the_pads_edge_at_the_block_never_reaches_the_hand(env: TwinEnv) -> None:
+    """grasp_needs_object asks for the pads' centre to face the object (within its half extent
+    in x and its half height in z): stack3 seed 8 of session 10 closed with block 1's centre
+    35 mm off in x, inside the centres-between-the-fingers window (36 mm), and closed on
+    nothing beside the block."""
+    ep = env.reset(0)
+    d = env.data
+    close = np.array([0.0, 0.0, 0.0, -1.0])
+    block = ep.object_start[0, :3]
+    half = env._object_half[0]
+    q = d.qpos.copy()
+    for offset, grasps in (((0.0, 0.0, 0.0), True), ((0.017, 0.015, -0.01), True),
+                           ((half[0] - 1e-4, 0.0, 0.0), True), ((0.035, 0.0, 0.0), False),
+                           ((0.0, 0.0, half[2] + 0.005), False)):
+        q[env.slide_qpos_idx] = block - np.array(offset)
+        assert env.objects_graspable(q)[0] == grasps, offset
+        width = env.action_to_ctrl(q, d.qvel, d.ctrl, close)[env.gripper_ctrl_idx]
+        assert width == (0.0 if grasps else 0.08), offset
+    q[env.slide_qpos_idx] = block - np.array([0.035, 0.0, 0.0])
+    assert env.object_between_fingers(q)  # the wider window still counts it as between
+
+
+def _descend_open_hand(env: TwinEnv, dy: float) -> tuple[float, float]:
+    """The open hand 8 cm above block 0, offset ``dy`` in y, driven down at full action for 1 s:
+    the lowest finger bottom's height above the block's top [m] and how far the block moved."""
+    ep = env.reset(0)
+    d = env.data
+    block = ep.object_start[0, :3].copy()
+    d.qpos[env.slide_qpos_idx] = block + np.array([0.0, dy, 0.08])
+    d.act[env.slide_act_idx] = d.qpos[env.slide_qpos_idx]
+    mujoco.mj_forward(env.model, d)
+    top = block[2] + env._object_half[0, 2]
+    lowest = np.inf
+    for _ in range(25):
+        env.step(np.array([0.0, 0.0, -1.0, 1.0]))
+        lowest = min(lowest, env.tcp[2] - 0.0095 - top)  # the pads reach 9.5 mm below the TCP
+    return float(lowest), float(np.linalg.norm(d.qpos[env.object_qpos_idx[0, :3]] - block))
+
+
+def test_an_open_finger_does_not_land_on_a_free_block() -> None:
+    """finger_brake: the open hand driven down at full action with one finger over block 0's
+    edge (30 mm off in y: the pad overlaps the block by 15 mm) stops above the block's top;
+    without the brake the pad lands on it (stack3 seed 0, stack seed 3 of session 10). Centred,
+    the fingers go down beside the block as before."""
+    env = _variant(finger_brake=True)
+    assert env.finger_braked
+    gap, moved = _descend_open_hand(env, 0.03)
+    assert 0.0 < gap < 0.003 and moved < 1e-3
+    gap_off, _ = _descend_open_hand(_variant(finger_brake=False), 0.03)
+    assert gap_off < 0.0  # landed on the block
+    centred, moved = _descend_open_hand(env, 0.0)
+    assert centred < -0.02 and moved < 1e-3
+
+
+def _push_with_open_finger(env: TwinEnv) -> float:
+    """The open hand lowered beside block 0 (the block between its fingers, 10 mm off-centre in
+    y), then driven along -y at full action for 1 s: how far the block moved [m]."""
+    ep = env.reset(0)
+    d = env.data
+    block = ep.object_start[0, :3].copy()
+    d.qpos[env.slide_qpos_idx] = block + np.array([0.0, 0.01, 0.0])
+    d.act[env.slide_act_idx] = d.qpos[env.slide_qpos_idx]
+    mujoco.mj_forward(env.model, d)
+    for _ in range(25):
+        env.step(np.array([0.0, 1.0, 0.0, 1.0]))
+    return float(np.linalg.norm(d.qpos[env.object_qpos_idx[0, :3]] - block))
+
+
+def test_an_open_finger_does_not_push_a_free_block() -> None:
+    """finger_brake works along every axis: the open hand driven sideways into the block
+    between its fingers stops 2 mm short; without the brake the pad pushes the block away
+    (stack seed 3 with the brake on the descent alone: the pad pushed block 0 to its goal
+    without a grasp, a contact the rules reject, and MPC hovered for 168 steps)."""
+    assert _push_with_open_finger(_variant(finger_brake=True)) < 1e-3
+    assert _push_with_open_finger(_variant(finger_brake=False)) > 0.05
+
+
+def test_finger_brake_caps_only_the_motion_towards_a_free_object(env: TwinEnv) -> None:
+    """The cap: v T + v^2 / (2 a) <= gap - 2 mm above the top for a finger box over the
+    object; nothing for motion away, a finger clear of it, a held object; off for the pushing
+    tasks."""
+    ep = env.reset(0)
+    q = env.data.qpos.copy()
+    block = ep.object_start[0, :3].copy()
+    top = block[2] + env._object_half[0, 2]
+    v = np.array([0.0, 0.0, -0.6])
+    q[env.slide_qpos_idx] = block + np.array([0.0, 0.03, 0.05])
+    capped = env.finger_brake(q, v)[2]
+    gap = q[env.slide_qpos_idx[2]] - 0.0003 - 0.0092 - top - 0.002  # the pad's bottom, less 2 mm
+    a, lag = env.tcp_max_accel[2], env._stop_delay
+    assert_allclose(-capped * lag + capped**2 / (2 * a), gap, rtol=1e-9)
+    assert_allclose(env.finger_brake(q, np.array([0.2, 0.1, 0.4])), [0.2, 0.1, 0.4], atol=0)
+    q_beside = q.copy()
+    q_beside[env.slide_qpos_idx] = block  # centred, the pads beside the block, 15 mm from it
+    assert_allclose(env.finger_brake(q_beside, v), v, atol=0)
+    sideways = env.finger_brake(q_beside, np.array([0.0, -0.5, 0.0]))[1]  # the +y pad towards it
+    assert_allclose(-sideways * lag + sideways**2 / (2 * env.tcp_max_accel[1]), 0.015 - 0.002, rtol=1e-6)
+    q_wide = q.copy()
+    q_wide[env.slide_qpos_idx] = block + np.array([0.0, 0.015, 0.05])  # pads clear of it
+    assert_allclose(env.finger_brake(q_wide, v), v, atol=0)
+    held = np.ones(env.cfg.n_objects, dtype=bool)
+    assert_allclose(env.finger_brake(q, v, held), v, atol=0)
+    assert not _variant("push").finger_braked and not _variant(finger_brake=False).finger_braked
+
+
 def test_blocking_hand_holds_the_arm_while_the_fingers_move(free_hand: TwinEnv) -> None:
     env = free_hand
     env.reset(0)

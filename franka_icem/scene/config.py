@@ -166,6 +166,15 @@ class PhysicsConfig:
             contact, and its fingers squeeze with ``gripper_force``; the FR3 hand squeezes with
             20 N, so a block pressed or landed fast slid up between the FR3's fingers until the
             housing touched it (shelf1 seed 5, shelf2 seeds 3 and 8 of the session-8 sweep).
+        finger_brake: with ``tcp_limits`` and the binary hand, in the tasks that grasp (not push
+            and slide, whose closed hand is the pushing tool), the commanded velocity never
+            brings a finger down on the top of an object the hand does not hold: where a
+            finger's collision box (the pad, the finger above it) lies above the object and
+            their footprints overlap, the downward speed is capped so the TCP stops 2 mm above
+            the top (``TwinEnv.finger_brake``). Without it an open pad landed on a block's edge:
+            3.7 mm into block 0 in a stack3 plan (seed 0, session 10), which on the FR3 stopped
+            the arm 9.8 mm from its command; in a stack plan (seed 3) it tipped the block and
+            the housing touched it.
         target_lead: [m] with ``tcp_limits``, anti-windup of the slide servos: at each control
             step their targets (the integrated commanded velocity) are kept within
             ``target_lead`` plus the servo's lag times the TCP's speed (``2 zeta / w |v|``) of the
@@ -209,6 +218,7 @@ class PhysicsConfig:
     housing_clearance: float = 0.008
     release_height: float = 0.01
     setdown_brake: bool = True
+    finger_brake: bool = True
     target_lead: float = 0.003
 
     @property
@@ -400,7 +410,15 @@ class SamplingConfig:
         goal_keepout: (2,) [m] half-extents (x, y) of a rectangle around every on-table goal that
             object starts must also avoid (0, 0: none). The Franka Hand's housing is 0.2 m wide
             along y, so grasping a block beside a two-block tower hits the tower unless the block
-            is about 0.13 m away in y; the stack scenes use (0.06, 0.13).
+            is about 0.13 m away in y; the stack scenes use (0.07, 0.14).
+        object_keepout: (2,) [m] half-extents (x, y) of a rectangle around every object start
+            that the other object starts must avoid (0, 0: none). The same reasoning for a
+            block beside the block being grasped: with a neighbour under the housing's
+            footprint (0.066 x 0.207 m) or a finger's, the open hand cannot reach a grasp
+            without coming inside the housing's clearance or landing a finger on the
+            neighbour (stack3 seed 2: the scripted policy's finger stopped on block 2, 76 mm
+            from block 0 in y; the planner was held 8 mm above block 0 for 380 steps). The
+            multi-block scenes use goal_keepout's (0.07, 0.14).
         max_tries: rejection-sampling attempts before the sampler gives up.
     """
 
@@ -408,6 +426,7 @@ class SamplingConfig:
     min_object_distance: float = 0.06
     min_goal_distance: float = 0.10
     goal_keepout: Vec2 = (0.0, 0.0)
+    object_keepout: Vec2 = (0.0, 0.0)
     max_tries: int = 1000
 
 

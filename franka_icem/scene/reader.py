@@ -89,6 +89,7 @@ def _read_physics(t: TomlTable | None) -> PhysicsConfig:
         housing_clearance=t.number("housing_clearance", 0.008, lo=0.0, hi=0.05, unit="m"),
         release_height=t.number("release_height", 0.01, lo=0.0, hi=0.5, unit="m"),
         setdown_brake=t.boolean("setdown_brake", True),
+        finger_brake=t.boolean("finger_brake", True),
         target_lead=t.number("target_lead", 0.003, lo=0.0, hi=0.5, unit="m"),
     )
     t.finish()
@@ -201,6 +202,8 @@ def _read_sampling(t: TomlTable | None) -> SamplingConfig:
         min_object_distance=t.number("min_object_distance", 0.06, lo=0.0, hi=1.0, unit="m"),
         min_goal_distance=t.number("min_goal_distance", 0.10, lo=0.0, hi=1.0, unit="m"),
         goal_keepout=_v2(t.vector("goal_keepout", 2, required=False, lo=0.0, hi=1.0, unit="m"))
+        or (0.0, 0.0),
+        object_keepout=_v2(t.vector("object_keepout", 2, required=False, lo=0.0, hi=1.0, unit="m"))
         or (0.0, 0.0),
         max_tries=t.integer("max_tries", 1000, lo=1, hi=1_000_000),
     )

@@ -8,7 +8,8 @@ draw. Rules (see :class:`~franka_icem.scene.config.SamplingConfig`):
 - starts are at least ``max(min_object_distance, r_i + r_j + 5 mm)`` apart (construction env:
   0.06 m; the footprint term ``r`` keeps objects from overlapping);
 - each start is at least ``min_goal_distance`` (xy) from every on-table goal and outside the
-  ``goal_keepout`` rectangle around it, and not under a shelf board.
+  ``goal_keepout`` rectangle around it, outside the ``object_keepout`` rectangle around every
+  other start, and not under a shelf board.
 """
 
 from __future__ import annotations
@@ -114,6 +115,7 @@ def sample_object_starts(
     grip = np.asarray(cfg.gripper.start[:2])
     layers = cfg.shelf.layers if cfg.shelf is not None else ()
     keepout = np.asarray(s.goal_keepout)
+    apart = np.asarray(s.object_keepout)
     for _ in range(s.max_tries):
         xy = np.zeros((n, 2))
         yaw = np.zeros(n)
@@ -136,7 +138,7 @@ def sample_object_starts(
             for j in range(i):
                 need = max(s.min_object_distance,
                            obj.footprint_radius + cfg.objects[j].footprint_radius + FOOTPRINT_CLEARANCE)
-                if np.linalg.norm(xy[i] - xy[j]) < need:
+                if np.linalg.norm(xy[i] - xy[j]) < need or np.all(np.abs(xy[i] - xy[j]) < apart):
                     ok = False
             if not ok:
                 break
@@ -150,5 +152,6 @@ def sample_object_starts(
         f"cannot place {n} object(s) for task {cfg.task!r} within {s.max_tries} tries: the start "
         f"regions are too small for min_gripper_distance = {s.min_gripper_distance:g} m, "
         f"min_object_distance = {s.min_object_distance:g} m, min_goal_distance = "
-        f"{s.min_goal_distance:g} m and goal_keepout = {list(s.goal_keepout)} m (or the fixed starts "
+        f"{s.min_goal_distance:g} m, goal_keepout = {list(s.goal_keepout)} m and object_keepout = "
+        f"{list(s.object_keepout)} m (or the fixed starts "
         "break these rules)")

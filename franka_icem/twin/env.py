@@ -53,6 +53,14 @@ _PAD_HEIGHT = 0.025
 """[m] how far above the TCP the finger pads reach."""
 _OPEN_SLACK = 0.004
 """[m] a hand this much narrower than fully open holds what lies between its fingers."""
+FINGER_CLEARANCE = 0.002
+"""[m] the finger brake stops a finger this far above the top of a free object (the servo
+overshoots a braking command by about 1 mm)."""
+FINGER_OVERLAP = 0.001
+"""[m] a finger box and an object's footprint overlapping by no more than this do not count as
+one above the other (a finger brushing an edge)."""
+FINGER_BODIES = ("fr3_leftfinger", "fr3_rightfinger")
+"""The finger bodies of our hand model, in the order of the finger joints."""
 HOUSING_GEOM = "fr3_hand_collision0"
 """The hand housing's collision box in our hand model."""
 
@@ -158,6 +166,8 @@ class TwinEnv:
         self.release_height = cfg.physics.release_height if self.gripper_binary and n_obj else 0.0
         self.setdown_braked = self.tcp_limits and self.release_height > 0.0 and cfg.physics.setdown_brake
         self.target_lead = cfg.physics.target_lead if self.tcp_limits else 0.0
+        self.finger_braked = braked and self.gripper_binary and cfg.physics.finger_brake
+        self._uses_held = self.release_height > 0.0 or self.housing_clearance > 0.0 or self.finger_braked
         layers = cfg.shelf.layers if cfg.shelf is not None else ()
         self._boards = [(b.center[0], b.center[1], 0.5 * b.size[0], 0.5 * b.size[1], b.top_z) for b in layers]
         ph = cfg.physics
@@ -180,6 +190,28 @@ class TwinEnv:
         housing = m.geom(HOUSING_GEOM)
         self._housing_offset = np.array(self.data.geom_xpos[housing.id]) - self.tcp
         self._housing_half = np.abs(self.data.geom_xmat[housing.id].reshape(3, 3)) @ np.array(housing.size)
+        self._finger_boxes = self._read_finger_boxes()
+
+    def _read_finger_boxes(self) -> list[tuple[int, float, Array, Array]]:
+        """The fingers' collision boxes relative to the TCP, for the finger brake: per box the
+        finger (0 left, 1 right), the sign of its side along base y, its centre at zero finger
+        opening (x, |y|, z) and its half extents (base frame; the hand points down with yaw 0,
+        and a finger's box moves along y with its joint)."""
+        m, d = self.model, self.data
+        boxes: list[tuple[int, float, Array, Array]] = []
+        for k, body in enumerate(FINGER_BODIES):
+            q_k = float(d.qpos[self.finger_qpos_idx[k]])
+            for g in range(m.ngeom):
+                if m.body(int(m.geom_bodyid[g])).name != body or not (m.geom_contype[g] or m.geom_conaffinity[g]):
+                    continue
+                if m.geom_type[g] != mujoco.mjtGeom.mjGEOM_BOX:
+                    raise ConfigError(f"finger geom {m.geom(g).name!r} of {body!r} is not a box; "
+                                      "the finger brake expects box collision geoms")
+                off = np.array(d.geom_xpos[g]) - self.tcp
+                half = np.abs(d.geom_xmat[g].reshape(3, 3)) @ np.array(m.geom_size[g])
+                side = float(np.sign(off[1]))
+                boxes.append((k, side, np.array([off[0], abs(off[1]) - q_k, off[2]]), half))
+        return boxes
 
     # -- sizes ----------------------------------------------------------------------------------
     @property
@@ -383,11 +415,12 @@ class TwinEnv:
             width = self.max_width * np.clip(self.gripper_gain * a[..., 3], 0.0, 1.0)
         previous = ctrl[..., self.gripper_ctrl_idx]
         if self.grasp_needs_object:
-            closing = (width < previous) & ~self.object_between_fingers(qpos)
+            closing = (width < previous) & ~np.any(self.objects_graspable(qpos), axis=-1)
             width = np.where(closing, previous, width)
         opening = width > previous
+        held = self.objects_held(qpos) if self._uses_held else None  # once for every brake
         if self.release_height > 0.0 and np.any(opening):  # only an opening asks what is held
-            width = np.where(opening & ~self.held_objects_supported(qpos), previous, width)
+            width = np.where(opening & ~self.held_objects_supported(qpos, held), previous, width)
         hold = np.zeros(lead, dtype=bool)
         busy = np.zeros(lead, dtype=bool)
         if self.gripper_blocking:
@@ -408,9 +441,11 @@ class TwinEnv:
                 v_prev = np.clip(v_prev, v_tcp - dv, v_tcp + dv)
             v = self.commanded_velocity(tcp, v_prev, np.where(hold[..., None], 0.0, step / self.control_dt))
             if self.housing_clearance > 0.0:
-                v = self.housing_brake(qpos, v)
+                v = self.housing_brake(qpos, v, held)
             if self.setdown_braked:
-                v = self.setdown_brake(qpos, v)
+                v = self.setdown_brake(qpos, v, held)
+            if self.finger_braked:
+                v = self.finger_brake(qpos, v, held)
             out[..., self.slide_ctrl_idx] = v
             # the hand waits for the commanded velocity to reach zero too
             busy = busy | (hold & np.any(v != 0.0, axis=-1))
@@ -450,7 +485,7 @@ class TwinEnv:
         return np.clip(v, -np.sqrt(2.0 * self.tcp_max_accel * room_low),
                        np.sqrt(2.0 * self.tcp_max_accel * room_high))
 
-    def housing_brake(self, qpos: Array, v: Array) -> Array:
+    def housing_brake(self, qpos: Array, v: Array, held: NDArray[np.bool_] | None = None) -> Array:
         """Cap a commanded TCP velocity so the hand housing keeps ``housing_clearance`` from every
         object the hand does not hold (pure numpy, any leading shape).
 
@@ -465,6 +500,7 @@ class TwinEnv:
         Args:
             qpos: (..., nq).
             v: (..., 3) [m/s] commanded TCP velocity.
+            held: (..., n_objects) :meth:`objects_held` of ``qpos`` if already known.
 
         Returns:
             (..., 3) [m/s] the capped velocity.
@@ -481,7 +517,8 @@ class TwinEnv:
         # diagonal approach brings two axes into overlap within one step
         closing = np.maximum(0.0, out[..., None, :] * np.sign(rel))  # (..., n, 3) speed towards
         near = gap - (closing * lag + closing**2 / (2.0 * a)) < c
-        held = self.objects_held(qpos)
+        if held is None:
+            held = self.objects_held(qpos)
         # the speed from which the TCP still stops short of the clearance: it travels on for the
         # control step and the servo's lag (T) before braking at a_max: v T + v^2 / (2 a) <= d
         room = _stopping_speed(np.maximum(gap - c, 0.0), a, lag)  # (..., n, 3)
@@ -496,7 +533,7 @@ class TwinEnv:
             out[..., i] = np.clip(out[..., i], -neg_cap, pos_cap)
         return out
 
-    def held_objects_supported(self, qpos: Array) -> NDArray[np.bool_]:
+    def held_objects_supported(self, qpos: Array, held: NDArray[np.bool_] | None = None) -> NDArray[np.bool_]:
         """Whether every object the hand holds rests within ``release_height`` of a support.
 
         A support under object k: the table top, the top of another object whose footprint
@@ -504,16 +541,18 @@ class TwinEnv:
 
         Args:
             qpos: (..., nq).
+            held: (..., n_objects) :meth:`objects_held` of ``qpos`` if already known.
 
         Returns:
             (...,) bool (True where the hand holds nothing).
         """
         qpos = np.asarray(qpos, dtype=np.float64)
-        held = self.objects_held(qpos)  # (..., n)
+        if held is None:
+            held = self.objects_held(qpos)  # (..., n)
         resting = self._height_above_support(qpos, whole_footprint=False) <= self.release_height
         return np.asarray(np.all(resting | ~held, axis=-1))
 
-    def setdown_brake(self, qpos: Array, v: Array) -> Array:
+    def setdown_brake(self, qpos: Array, v: Array, held: NDArray[np.bool_] | None = None) -> Array:
         """Cap a commanded TCP velocity so no held object is pushed down into its support
         (``setdown_brake``; pure numpy, any leading shape).
 
@@ -528,13 +567,15 @@ class TwinEnv:
         Args:
             qpos: (..., nq).
             v: (..., 3) [m/s] commanded TCP velocity.
+            held: (..., n_objects) :meth:`objects_held` of ``qpos`` if already known.
 
         Returns:
             (..., 3) [m/s] the capped velocity.
         """
         qpos = np.asarray(qpos, dtype=np.float64)
         out = np.array(v, dtype=np.float64, copy=True)
-        held = self.objects_held(qpos)  # (..., n)
+        if held is None:
+            held = self.objects_held(qpos)  # (..., n)
         if not np.any(held):
             return out
         gap = np.maximum(self._height_above_support(qpos, whole_footprint=True), 0.0)
@@ -543,6 +584,55 @@ class TwinEnv:
         cap = np.min(np.where(held, room, np.inf), axis=-1)
         out[..., 2] = np.maximum(out[..., 2], -cap)
         return out
+
+    def finger_brake(self, qpos: Array, v: Array, held: NDArray[np.bool_] | None = None) -> Array:
+        """Cap a commanded TCP velocity so no finger runs into an object the hand does not hold
+        (``finger_brake``; pure numpy, any leading shape).
+
+        Each finger's collision boxes (the pad and the finger above it, moving along base y with
+        the finger's joint) are tested against each free object's box (axis-aligned, start
+        orientation), as the housing brake tests the housing: along an axis where the two boxes
+        overlap by more than :data:`FINGER_OVERLAP` in the other two axes, now or before the TCP
+        could stop at its current velocity, the speed towards the object is capped so that the
+        TCP stops :data:`FINGER_CLEARANCE` short of it, ``v T + v^2 / (2 a) <= d``. So an open
+        hand neither lands on a block nor pushes it with a finger; a grasp closes the fingers
+        themselves (their joints, not the TCP) around the object, and what they hold is not
+        braked against.
+
+        Args:
+            qpos: (..., nq).
+            v: (..., 3) [m/s] commanded TCP velocity.
+            held: (..., n_objects) :meth:`objects_held` of ``qpos`` if already known.
+
+        Returns:
+            (..., 3) [m/s] the capped velocity.
+        """
+        qpos = np.asarray(qpos, dtype=np.float64)
+        out = np.array(v, dtype=np.float64, copy=True)
+        if held is None:
+            held = self.objects_held(qpos)
+        tcp = qpos[..., self.slide_qpos_idx]
+        pos = qpos[..., self.object_qpos_idx[:, :3]]  # (..., n, 3)
+        half = self._object_half
+        a, lag = self.tcp_max_accel, self._stop_delay
+        pos_cap = np.full(out.shape, np.inf)  # (..., 3) the largest speed allowed along +i
+        neg_cap = np.full(out.shape, np.inf)
+        for k, side, offset, box in self._finger_boxes:
+            centre = tcp + offset
+            centre[..., 1] = tcp[..., 1] + side * (qpos[..., self.finger_qpos_idx[k]] + offset[1])
+            rel = pos - centre[..., None, :]  # (..., n, 3)
+            gap = np.abs(rel) - (box + half)  # per-axis separation
+            closing = np.maximum(0.0, out[..., None, :] * np.sign(rel))
+            near = gap - (closing * lag + closing**2 / (2.0 * a)) < -FINGER_OVERLAP
+            room = _stopping_speed(np.maximum(gap - FINGER_CLEARANCE, 0.0), a, lag)  # (..., n, 3)
+            for i in range(3):
+                others = [j for j in range(3) if j != i]
+                facing = near[..., others[0]] & near[..., others[1]] & ~held  # (..., n)
+                cap = np.where(facing, room[..., i], np.inf)
+                towards = np.sign(rel[..., i])
+                pos_cap[..., i] = np.minimum(pos_cap[..., i], np.min(np.where(towards > 0, cap, np.inf), axis=-1))
+                neg_cap[..., i] = np.minimum(neg_cap[..., i], np.min(np.where(towards < 0, cap, np.inf), axis=-1))
+        return np.clip(out, -neg_cap, pos_cap)
 
     def _height_above_support(self, qpos: Array, whole_footprint: bool) -> Array:
         """(..., n_objects) [m] each object's bottom above the highest support under it.
@@ -644,6 +734,29 @@ class TwinEnv:
         inside = ((np.abs(rel[..., 0]) <= _PAD_HALF_X + half[:, 0])
                   & (np.abs(rel[..., 1]) <= 0.5 * self.max_width + half[:, 1])
                   & (rel[..., 2] >= -half[:, 2]) & (rel[..., 2] <= _PAD_HEIGHT + half[:, 2]))
+        return np.asarray(inside)
+
+    def objects_graspable(self, qpos: Array) -> NDArray[np.bool_]:
+        """Which objects a close command would grasp, for many states at once: the object lies
+        between the fingers along base y (as in :meth:`objects_between_fingers`) and the finger
+        pads' centres face it, along base x within the object's half extent and along z within
+        its half height (the pads' centre is at the TCP). Grasps in the session-10 sweep's plans
+        had the block centre within 17 mm of the TCP in x and 10 mm in z; a close with the
+        block 35 mm off in x (inside the 36 mm window of :meth:`objects_between_fingers`) grazed
+        it with the pads' edge and closed on nothing (stack3 seed 8).
+
+        Args:
+            qpos: (..., nq).
+
+        Returns:
+            (..., n_objects) bool.
+        """
+        qpos = np.asarray(qpos, dtype=np.float64)
+        rel = qpos[..., self.object_qpos_idx[:, :3]] - qpos[..., None, self.slide_qpos_idx]
+        half = self._object_half
+        inside = ((np.abs(rel[..., 0]) <= half[:, 0])
+                  & (np.abs(rel[..., 1]) <= 0.5 * self.max_width + half[:, 1])
+                  & (np.abs(rel[..., 2]) <= half[:, 2]))
         return np.asarray(inside)
 
     def decode_states(self, states: Array) -> StateBatch:
