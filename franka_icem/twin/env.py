@@ -54,11 +54,11 @@ _PAD_HEIGHT = 0.025
 _OPEN_SLACK = 0.004
 """[m] a hand this much narrower than fully open holds what lies between its fingers."""
 FINGER_CLEARANCE = 0.002
-"""[m] the finger brake stops a finger this far above the top of a free object (the servo
-overshoots a braking command by about 1 mm)."""
+"""[m] the finger brake stops a finger this far from a free object (the servo overshoots a
+braking command by about 1 mm)."""
 FINGER_OVERLAP = 0.001
-"""[m] a finger box and an object's footprint overlapping by no more than this do not count as
-one above the other (a finger brushing an edge)."""
+"""[m] a finger box and an object overlapping by no more than this along an axis do not count as
+facing each other along the other two (a finger brushing an edge)."""
 FINGER_BODIES = ("fr3_leftfinger", "fr3_rightfinger")
 """The finger bodies of our hand model, in the order of the finger joints."""
 HOUSING_GEOM = "fr3_hand_collision0"
