@@ -173,9 +173,14 @@ class CheckContext:
                     ))
                 if held is not None:
                     tcp_T_obj = np.linalg.inv(world_T_tcp) @ objects[held]
+                    # the closing fingers centre the object between them (the hand's y axis)
+                    tcp_T_obj[1, 3] = 0.0
             else:
                 if held is not None:
-                    objects[held] = world_T_tcp @ tcp_T_obj
+                    if twin is not None and held in twin[k]:  # where the twin set it down
+                        objects[held] = twin[k][held]
+                    else:
+                        objects[held] = world_T_tcp @ tcp_T_obj
                 held, holding = None, False
         end = twin[len(self.tl.gripper_actions)] if twin is not None else None
         if end is not None:
