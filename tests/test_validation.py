@@ -546,6 +546,48 @@ def test_object_poses_come_from_the_plan_when_it_carries_them() -> None:
     assert any(p.held == "object0" for p in CheckContext(bare, cfg, boxes, plan=with_objects).phases)
 
 
+def test_a_free_object_the_twin_nudges_is_followed_along_the_phase() -> None:
+    """A block the twin nudges by a few millimetres during a phase (a held block set down
+    against the tower) is an obstacle where it was at each row's plan waypoint, not where it
+    ends: the rows are matched to waypoints by arc length along the TCP path. stack3 seed 1 of
+    session 11 failed validation at 3.7 mm from block 1's phase-end pose, 5.8 mm from where it
+    stood when the hand passed (the twin kept 7.8 mm)."""
+    from franka_icem.cartesian_plan import load_plan
+    from franka_icem.ik import plan_to_joint_path
+    from franka_icem.timing import retime
+    from franka_icem.validation.context import TRACKED_OBJECT
+    from franka_icem.validation.obstacles import SceneBox
+
+    plan = load_plan(Path(__file__).parent / "data" / "plans" / "pick_and_place.plan.json")
+    path = plan_to_joint_path(plan)
+    tl = timeline_from_trajectory(retime(path))
+    release = [e for e in path.metadata["ik"]["events"] if not e["close"]][-1]["waypoint"]
+    grasp = next(e for e in path.metadata["ik"]["events"] if e["close"])["waypoint"]
+    start = np.concatenate([plan.tcp[grasp], [1.0, 0.0, 0.0, 0.0]])
+    boxes = (*default_scene_boxes(),
+             SceneBox(name="object0", kind="object", position=start[:3], half_extents=np.full(3, 0.025)))
+    poses = np.repeat(start[None, None, :], plan.num_steps + 1, axis=0)
+    # held from the grasp to the release (it follows the TCP), then nudged 5 mm along x
+    poses[grasp:release + 1, 0, :3] = plan.tcp[grasp:release + 1]
+    nudge = np.linspace(0.0, 0.005, plan.num_steps - release)
+    poses[release + 1:, 0, :3] = plan.tcp[release] + np.stack([nudge, 0 * nudge, 0 * nudge], axis=1)
+    phases = CheckContext(tl, ValidationConfig(), boxes, plan=dataclasses.replace(plan, objects=poses)).phases
+    last = phases[-1]
+    assert last.held is None and not last.moving and last.object_track
+    firsts = [a for a, _, _ in last.object_track]
+    lasts = [b for _, b, _ in last.object_track]
+    assert firsts[0] == last.first_row and lasts[-1] == last.last_row
+    assert all(b + 1 == a for a, b in zip(firsts[1:], lasts[:-1], strict=True))  # contiguous
+    x = [T["object0"][0, 3] for _, _, T in last.object_track]
+    assert np.all(np.diff(x) >= 0) and x[-1] - x[0] > 0.004  # follows the nudge, in order
+    assert_allclose(x[0], plan.tcp[release, 0], atol=1e-3)
+    # a block that stays put is not tracked
+    still = poses.copy()
+    still[release + 1:, 0, :3] = plan.tcp[release] + np.array([0.4 * TRACKED_OBJECT, 0.0, 0.0])
+    phases = CheckContext(tl, ValidationConfig(), boxes, plan=dataclasses.replace(plan, objects=still)).phases
+    assert not phases[-1].object_track
+
+
 def test_plan_objects_round_trip_and_shape_check(tmp_path: Path) -> None:
     from franka_icem.cartesian_plan import CartesianPlan, load_plan, save_plan
     from franka_icem.errors import TrajectoryFormatError

@@ -251,7 +251,8 @@ def _cell(rows: Sequence[Mapping[str, str]]) -> CellStats:
         first_success_steps=tuple(sorted(int(f) for f in first_success if math.isfinite(f))),
         identity=_identity(first),
         outcomes=tuple(sorted(
-            (EpisodeOutcome(seed=int(r["seed"]), success=won, fr3_success=bool(_bool(r.get("fr3_success", ""))),
+            (EpisodeOutcome(seed=int(r["seed"]), success=won,
+                            fr3_success=bool(_bool(r.get("fr3_success", ""))),
                             success_step=_success_step(int(st), settle, limit) if won else None)
              for r, st, won in zip(ok, steps, success, strict=True)), key=lambda o: o.seed)),
     )

@@ -202,7 +202,8 @@ class TwinEnv:
         for k, body in enumerate(FINGER_BODIES):
             q_k = float(d.qpos[self.finger_qpos_idx[k]])
             for g in range(m.ngeom):
-                if m.body(int(m.geom_bodyid[g])).name != body or not (m.geom_contype[g] or m.geom_conaffinity[g]):
+                collides = m.geom_contype[g] or m.geom_conaffinity[g]
+                if m.body(int(m.geom_bodyid[g])).name != body or not collides:
                     continue
                 if m.geom_type[g] != mujoco.mjtGeom.mjGEOM_BOX:
                     raise ConfigError(f"finger geom {m.geom(g).name!r} of {body!r} is not a box; "
@@ -630,8 +631,10 @@ class TwinEnv:
                 facing = near[..., others[0]] & near[..., others[1]] & ~held  # (..., n)
                 cap = np.where(facing, room[..., i], np.inf)
                 towards = np.sign(rel[..., i])
-                pos_cap[..., i] = np.minimum(pos_cap[..., i], np.min(np.where(towards > 0, cap, np.inf), axis=-1))
-                neg_cap[..., i] = np.minimum(neg_cap[..., i], np.min(np.where(towards < 0, cap, np.inf), axis=-1))
+                up = np.min(np.where(towards > 0, cap, np.inf), axis=-1)  # tightest on each side
+                down = np.min(np.where(towards < 0, cap, np.inf), axis=-1)
+                pos_cap[..., i] = np.minimum(pos_cap[..., i], up)
+                neg_cap[..., i] = np.minimum(neg_cap[..., i], down)
         return np.clip(out, -neg_cap, pos_cap)
 
     def _height_above_support(self, qpos: Array, whole_footprint: bool) -> Array:

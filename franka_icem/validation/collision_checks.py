@@ -266,16 +266,23 @@ def check_obstacle_collision(ctx: CheckContext, stats: CollisionStats | None = N
         active = [(g, name) for (g, name) in pair_of
                   if name != phase.held and name not in phase.moving
                   and not (g in fingers and name in window)]
-        gd = pin.GeometryData(gm)
         pair_ids = [pair_of[key] for key in active]
         weights = np.array([weight_of[g] for g, _ in active]).reshape(-1, 7)
-        rows = np.arange(phase.first_row, phase.last_row + 1)
-        stats.samples += rows.size
-        stats.pairs += len(pair_ids)
-        bad = _advance(vm, gm, gd, pair_ids, weights, q_full_all[rows], ctx.tl.q[rows],
-                       ctx.cfg.obstacle_clearance, stats)
-        # map local rows back to timeline rows
-        bad_rows = {p: [(int(rows[r]), d) for r, d in hits] for p, hits in bad.items()}
+        # where the twin nudged a free object during the phase, it is where it was at the rows'
+        # plan waypoint (GraspPhase.object_track), else at the phase's end
+        pieces = phase.object_track or ((phase.first_row, phase.last_row, {}),)
+        bad_rows: dict[int, list[tuple[int, float]]] = {}
+        for first_row, last_row, poses in pieces:
+            for name, T in poses.items():
+                gm.geometryObjects[ids[name]].placement = pin.SE3(T[:3, :3], T[:3, 3])
+            gd = pin.GeometryData(gm)
+            rows = np.arange(first_row, last_row + 1)
+            stats.samples += rows.size
+            stats.pairs += len(pair_ids)
+            bad = _advance(vm, gm, gd, pair_ids, weights, q_full_all[rows], ctx.tl.q[rows],
+                           ctx.cfg.obstacle_clearance, stats)
+            for p, hits in bad.items():  # map local rows back to timeline rows
+                bad_rows.setdefault(p, []).extend((int(rows[r]), d) for r, d in hits)
         out.extend(_violations("obstacle_collision", bad_rows, names, ctx.cfg.obstacle_clearance, ctx.tl))
     return out
 

@@ -39,6 +39,10 @@ Array = NDArray[np.float64]
 MOVING_OBJECT = 0.01
 """How far [m] the twin must move a free object during a grasp phase for it to count as moving."""
 
+TRACKED_OBJECT = 0.0005
+"""How far [m] a free object must move during a grasp phase for its pose to be followed along
+the phase (:attr:`GraspPhase.object_track`) instead of taken at the phase's end."""
+
 GRASP_CAPTURE = 0.03
 """How far [m] outside an object's box the TCP may be for a grasp to pick that object."""
 
@@ -78,6 +82,12 @@ class GraspPhase:
         moving: objects the twin moved during the phase without holding them (pushed, or
             settling after a release): where they are between its ends is unknown, so they are
             no obstacle here (the FR3 replay checks that contact physically).
+        object_track: where the twin nudged a free object during the phase by more than
+            :data:`TRACKED_OBJECT` but no more than :data:`MOVING_OBJECT` (a held block set down
+            against the tower), consecutive row ranges ``(first_row, last_row, poses)`` with the
+            poses those objects had at the plan waypoint the rows follow (rows matched to
+            waypoints by arc length along the TCP path); ``object_poses`` holds the phase-end
+            poses. Empty when nothing moved so or the plan carries no object poses.
     """
 
     first_row: int
@@ -86,6 +96,7 @@ class GraspPhase:
     payload: float
     object_poses: dict[str, Array] = field(default_factory=dict)
     moving: frozenset[str] = frozenset()
+    object_track: tuple[tuple[int, int, dict[str, Array]], ...] = ()
 
 
 @dataclass
@@ -137,6 +148,8 @@ class CheckContext:
         start = 0
         twin = self._twin_object_poses()
         since = twin[0] if twin is not None else None  # twin poses at the phase's start
+        waypoints = self._twin_waypoints()
+        since_wp = 0  # the plan waypoint of the phase's start
 
         def moved(end: dict[str, Array] | None, holding_name: str | None) -> frozenset[str]:
             if end is None or since is None:
@@ -154,11 +167,14 @@ class CheckContext:
                 continue
             if twin is not None:  # where the twin had the free objects when this action came
                 objects.update({n: T for n, T in twin[k].items() if n != held})
+            gone = moved(twin[k] if twin is not None else None, held)
             phases.append(GraspPhase(start, first - 1, held,
                                      self._payload(by_name.get(held) if held else None) if holding else 0.0,
-                                     {n: T for n, T in objects.items() if n != held},
-                                     moved(twin[k] if twin is not None else None, held)))
+                                     {n: T for n, T in objects.items() if n != held}, gone,
+                                     self._track(start, first - 1, since_wp, waypoints[k] if waypoints else 0,
+                                                 held, gone)))
             since = twin[k] if twin is not None else None
+            since_wp = waypoints[k] if waypoints else 0
             start = first
             if act.kind == "grasp":
                 if twin is not None:
@@ -185,10 +201,60 @@ class CheckContext:
         end = twin[len(self.tl.gripper_actions)] if twin is not None else None
         if end is not None:
             objects.update({n: T for n, T in end.items() if n != held})
+        gone = moved(end, held)
+        last_wp = self.plan.num_steps if waypoints and self.plan is not None else 0
         phases.append(GraspPhase(start, self.tl.num_rows - 1, held,
                                  self._payload(by_name.get(held) if held else None) if holding else 0.0,
-                                 {n: T for n, T in objects.items() if n != held}, moved(end, held)))
+                                 {n: T for n, T in objects.items() if n != held}, gone,
+                                 self._track(start, self.tl.num_rows - 1, since_wp, last_wp, held, gone)))
         return [p for p in phases if p.last_row >= p.first_row]
+
+    def _track(self, first_row: int, last_row: int, wp_start: int, wp_end: int, held: str | None,
+               gone: frozenset[str]) -> tuple[tuple[int, int, dict[str, Array]], ...]:
+        """:attr:`GraspPhase.object_track` of the rows ``first_row..last_row`` that follow the plan
+        waypoints ``wp_start..wp_end``."""
+        plan = self.plan
+        if (plan is None or plan.objects is None or last_row < first_row or wp_end <= wp_start
+                or not self._twin_waypoints()):
+            return ()
+        names = [b.name for b in self.boxes if b.kind == "object"]
+        objs = plan.objects[wp_start:wp_end + 1]  # (m, n, 7)
+        span = np.max(np.linalg.norm(objs[:, :, :3] - objs[-1:, :, :3], axis=-1), axis=0)  # (n,)
+        tracked = [i for i in range(objs.shape[1]) if f"object{i}" in names and f"object{i}" != held
+                   and f"object{i}" not in gone and span[i] > TRACKED_OBJECT]
+        if not tracked:
+            return ()
+        # each row follows the waypoint at the same fraction of the TCP path's arc length
+        pos = self.tcp[0][first_row:last_row + 1]
+        s_rows = np.concatenate([[0.0], np.cumsum(np.linalg.norm(np.diff(pos, axis=0), axis=1))])
+        wp_tcp = plan.tcp[wp_start:wp_end + 1]
+        s_wp = np.concatenate([[0.0], np.cumsum(np.linalg.norm(np.diff(wp_tcp, axis=0), axis=1))])
+        if s_rows[-1] <= 1e-9 or s_wp[-1] <= 1e-9:
+            wp_of_row = np.full(pos.shape[0], wp_end - wp_start)
+        else:
+            frac = np.interp(s_rows / s_rows[-1], s_wp / s_wp[-1], np.arange(s_wp.size))
+            wp_of_row = np.rint(frac).astype(np.int64)
+        out: list[tuple[int, int, dict[str, Array]]] = []
+        first = 0
+        for r in range(1, wp_of_row.size + 1):
+            if r == wp_of_row.size or wp_of_row[r] != wp_of_row[first]:
+                w = int(wp_of_row[first])
+                out.append((first_row + first, first_row + r - 1,
+                            {f"object{i}": _pose_matrix(objs[w, i]) for i in tracked}))
+                first = r
+        return tuple(out)
+
+    def _twin_waypoints(self) -> list[int] | None:
+        """The plan waypoint of each gripper action (action 0: waypoint 0), or None (see
+        :meth:`_twin_object_poses`)."""
+        plan = self.plan
+        events = self.tl.gripper_events
+        if plan is None or plan.objects is None or events is None:
+            return None
+        waypoints = [0] + [e.waypoint for e in events if e.waypoint > 0]
+        if len(waypoints) != len(self.tl.gripper_actions) or max(waypoints) > plan.num_steps:
+            return None
+        return waypoints
 
     def _twin_object_poses(self) -> list[dict[str, Array]] | None:
         """Where the twin had each object at each gripper action and at the plan's end.
