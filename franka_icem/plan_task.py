@@ -37,6 +37,7 @@ from franka_icem.planners import (
     PlannerConfig,
     RolloutProblem,
     SimView,
+    TransferConfig,
     TransferLibrary,
     TransferRecorder,
     load_transfer_library,
@@ -97,8 +98,13 @@ TASK_DEFAULTS: dict[str, TaskDefaults] = {
     # push and slide succeed or fail on where one contact sends the object: their plans are ranked
     # over 4 scenario worlds (robust planning; docs/planners.md)
     "push": TaskDefaults("icem", "flat", None, PlannerConfig(robust_trials=4)),
-    # slide is chaotic: a 1 mm shift of the puck moves where it stops by 2-62 mm
-    "slide": TaskDefaults("icem-tl", "dense", "push", PlannerConfig(elites=10, robust_trials=4)),
+    # slide is chaotic: a 1 mm shift of the puck moves where it stops by 2-62 mm. Its K = 10
+    # takes the elite quotas as shares of K (3 shifted + 5 transferred + 2 fresh): the "counts"
+    # cut (3 + 7 + 0) keeps every fresh sample out of the elite set while the 35-step push library
+    # lasts, which is the whole strike, and left the puck 59-102 mm off the lateral goals of
+    # seeds 1, 5 and 8; scaled: 2.3, 33.1 and 6.4 mm (docs/planners.md)
+    "slide": TaskDefaults("icem-tl", "dense", "push", PlannerConfig(
+        elites=10, robust_trials=4, transfer=TransferConfig(elite_split_mode="scaled"))),
     "pick_and_place": TaskDefaults("icem", "careful", None, PlannerConfig()),
     "stack": TaskDefaults("icem-tl", "staged", "pick_and_place", PlannerConfig(elites=20), 250),
     "stack3": TaskDefaults("icem-tl", "staged", "pick_and_place", PlannerConfig(elites=20), 400),
@@ -229,7 +235,9 @@ class PlanResult:
 
 
 def twin_workspace(cfg: TwinConfig) -> dict[str, Any]:
-    """What must match for action sequences to transfer between two twins."""
+    """The twin's action semantics and TCP bounds: what a transfer library records. Action
+    sequences transfer between two twins whose signatures agree but for the bounds
+    (:func:`same_action_semantics`)."""
     ph = cfg.physics
     motion: dict[str, Any] = {}
     if ph.tcp_limits:
@@ -245,6 +253,18 @@ def twin_workspace(cfg: TwinConfig) -> dict[str, Any]:
         "bounds_low": list(cfg.gripper.bounds_low),
         "bounds_high": list(cfg.gripper.bounds_high),
     }
+
+
+WORKSPACE_BOUNDS = ("bounds_low", "bounds_high")
+"""The keys of :func:`twin_workspace` that may differ between an upstream library and the twin
+it is used in: the twin clips the TCP to its own bounds, the action semantics are the rest."""
+
+
+def same_action_semantics(a: dict[str, Any], b: dict[str, Any]) -> bool:
+    """Whether action sequences recorded in workspace ``a`` move the TCP as they do in ``b``:
+    every key of :func:`twin_workspace` but the workspace bounds is equal."""
+    return workspace_hash({k: v for k, v in a.items() if k not in WORKSPACE_BOUNDS}) == \
+        workspace_hash({k: v for k, v in b.items() if k not in WORKSPACE_BOUNDS})
 
 
 def make_twin_problem(env: TwinEnv, task: Task, episode: Episode, reward: str) -> RolloutProblem:
@@ -631,11 +651,16 @@ def _transfer_library(
         library_path = resolve_transfer_library(req.transfer_from)
         library = load_transfer_library(library_path)
         source = {"kind": "library", "library": str(library_path)}
-    if library.workspace_id != workspace_hash(workspace):
+    if not same_action_semantics(library.workspace, workspace):
         raise ConfigError(
             f"transfer library {str(library_path)!r} was recorded in another workspace "
             f"({library.workspace}) than this twin ({workspace}); rebuild it for this twin"
         )
+    if library.workspace_id != workspace_hash(workspace):  # the same motion, other TCP bounds
+        source = {**source, "workspace_bounds": {k: library.workspace.get(k) for k in WORKSPACE_BOUNDS}}
+        log.info("transfer library %s was recorded within TCP bounds %s .. %s; this twin's are %s .. %s",
+                    library_path, library.workspace.get("bounds_low"), library.workspace.get("bounds_high"),
+                    workspace["bounds_low"], workspace["bounds_high"])
     return library, library_path, source
 
 

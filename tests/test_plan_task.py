@@ -113,6 +113,20 @@ def test_transfer_library_from_another_workspace_is_rejected(tmp_path: Path) -> 
         plan_task(TaskPlanConfig(task="stack", transfer_from=str(path), max_steps=1))
 
 
+def test_a_library_from_a_twin_with_other_tcp_bounds_transfers() -> None:
+    """Only the TCP bounds differ (slide's x bound is 0.63 m, push's 0.68 m): the actions move
+    the TCP alike, the library is used, and the plan records the library's bounds."""
+    from franka_icem.plan_task import same_action_semantics, twin_workspace
+    from franka_icem.twin.config import default_twin
+
+    push, slide = twin_workspace(default_twin("push")), twin_workspace(default_twin("slide"))
+    assert push["bounds_high"] != slide["bounds_high"]
+    assert same_action_semantics(push, slide)
+    assert not same_action_semantics(push, {**slide, "tcp_max_speed": [0.5, 0.8, 0.6]})
+    res = plan_task(TaskPlanConfig(task="slide", max_steps=1))
+    assert res.plan.metadata["transfer"]["workspace_bounds"]["bounds_high"] == push["bounds_high"]
+
+
 def test_every_task_has_defaults() -> None:
     from franka_icem.tasks import TASK_NAMES, get_task
 
