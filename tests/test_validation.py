@@ -551,7 +551,8 @@ def test_a_free_object_the_twin_nudges_is_followed_along_the_phase() -> None:
     against the tower) is an obstacle where it was at each row's plan waypoint, not where it
     ends: the rows are matched to waypoints by arc length along the TCP path. stack3 seed 1 of
     session 11 failed validation at 3.7 mm from block 1's phase-end pose, 5.8 mm from where it
-    stood when the hand passed (the twin kept 7.8 mm)."""
+    stood when the hand passed (the twin kept 7.8 mm). The block let go of at the phase's start
+    is not followed: it settles from the fingers (stack3 seed 0: 1.2 mm down)."""
     from franka_icem.cartesian_plan import load_plan
     from franka_icem.ik import plan_to_joint_path
     from franka_icem.timing import retime
@@ -564,26 +565,31 @@ def test_a_free_object_the_twin_nudges_is_followed_along_the_phase() -> None:
     release = [e for e in path.metadata["ik"]["events"] if not e["close"]][-1]["waypoint"]
     grasp = next(e for e in path.metadata["ik"]["events"] if e["close"])["waypoint"]
     start = np.concatenate([plan.tcp[grasp], [1.0, 0.0, 0.0, 0.0]])
+    other = start + np.array([0.0, 0.3, 0.0, 0.0, 0.0, 0.0, 0.0])  # a second block, 30 cm aside
     boxes = (*default_scene_boxes(),
-             SceneBox(name="object0", kind="object", position=start[:3], half_extents=np.full(3, 0.025)))
-    poses = np.repeat(start[None, None, :], plan.num_steps + 1, axis=0)
-    # held from the grasp to the release (it follows the TCP), then nudged 5 mm along x
+             SceneBox(name="object0", kind="object", position=start[:3], half_extents=np.full(3, 0.025)),
+             SceneBox(name="object1", kind="object", position=other[:3], half_extents=np.full(3, 0.025)))
+    poses = np.repeat(np.stack([start, other])[None], plan.num_steps + 1, axis=0)
+    # block 0 held from the grasp to the release (it follows the TCP), then settling 1 mm down;
+    # block 1 nudged 5 mm along x after the release
     poses[grasp:release + 1, 0, :3] = plan.tcp[grasp:release + 1]
+    poses[release + 1:, 0, :3] = plan.tcp[release] - np.array([0.0, 0.0, 0.001])
     nudge = np.linspace(0.0, 0.005, plan.num_steps - release)
-    poses[release + 1:, 0, :3] = plan.tcp[release] + np.stack([nudge, 0 * nudge, 0 * nudge], axis=1)
+    poses[release + 1:, 1, 0] += nudge
     phases = CheckContext(tl, ValidationConfig(), boxes, plan=dataclasses.replace(plan, objects=poses)).phases
     last = phases[-1]
     assert last.held is None and not last.moving and last.object_track
+    assert all(set(T) == {"object1"} for _, _, T in last.object_track)  # not the released block
     firsts = [a for a, _, _ in last.object_track]
     lasts = [b for _, b, _ in last.object_track]
     assert firsts[0] == last.first_row and lasts[-1] == last.last_row
     assert all(b + 1 == a for a, b in zip(firsts[1:], lasts[:-1], strict=True))  # contiguous
-    x = [T["object0"][0, 3] for _, _, T in last.object_track]
+    x = [T["object1"][0, 3] for _, _, T in last.object_track]
     assert np.all(np.diff(x) >= 0) and x[-1] - x[0] > 0.004  # follows the nudge, in order
-    assert_allclose(x[0], plan.tcp[release, 0], atol=1e-3)
+    assert_allclose(x[0], other[0], atol=1e-3)
     # a block that stays put is not tracked
     still = poses.copy()
-    still[release + 1:, 0, :3] = plan.tcp[release] + np.array([0.4 * TRACKED_OBJECT, 0.0, 0.0])
+    still[release + 1:, 1, 0] = other[0] + 0.4 * TRACKED_OBJECT
     phases = CheckContext(tl, ValidationConfig(), boxes, plan=dataclasses.replace(plan, objects=still)).phases
     assert not phases[-1].object_track
 

@@ -84,10 +84,10 @@ class GraspPhase:
             no obstacle here (the FR3 replay checks that contact physically).
         object_track: where the twin nudged a free object during the phase by more than
             :data:`TRACKED_OBJECT` but no more than :data:`MOVING_OBJECT` (a held block set down
-            against the tower), consecutive row ranges ``(first_row, last_row, poses)`` with the
-            poses those objects had at the plan waypoint the rows follow (rows matched to
-            waypoints by arc length along the TCP path); ``object_poses`` holds the phase-end
-            poses. Empty when nothing moved so or the plan carries no object poses.
+            against the tower; not the object let go of at the phase's start), consecutive row
+            ranges ``(first_row, last_row, poses)`` with the poses those objects had at the plan
+            waypoint the rows follow (rows matched to waypoints by arc length along the TCP
+            path); ``object_poses`` holds the phase-end poses. Empty when nothing moved so or the plan carries no object poses.
     """
 
     first_row: int
@@ -150,6 +150,7 @@ class CheckContext:
         since = twin[0] if twin is not None else None  # twin poses at the phase's start
         waypoints = self._twin_waypoints()
         since_wp = 0  # the plan waypoint of the phase's start
+        released: str | None = None  # the object the hand let go of at the phase's start
 
         def moved(end: dict[str, Array] | None, holding_name: str | None) -> frozenset[str]:
             if end is None or since is None:
@@ -172,9 +173,10 @@ class CheckContext:
                                      self._payload(by_name.get(held) if held else None) if holding else 0.0,
                                      {n: T for n, T in objects.items() if n != held}, gone,
                                      self._track(start, first - 1, since_wp, waypoints[k] if waypoints else 0,
-                                                 held, gone)))
+                                                 held, released, gone)))
             since = twin[k] if twin is not None else None
             since_wp = waypoints[k] if waypoints else 0
+            released = held if act.kind != "grasp" else None  # let go at the next phase's start
             start = first
             if act.kind == "grasp":
                 if twin is not None:
@@ -206,13 +208,16 @@ class CheckContext:
         phases.append(GraspPhase(start, self.tl.num_rows - 1, held,
                                  self._payload(by_name.get(held) if held else None) if holding else 0.0,
                                  {n: T for n, T in objects.items() if n != held}, gone,
-                                 self._track(start, self.tl.num_rows - 1, since_wp, last_wp, held, gone)))
+                                 self._track(start, self.tl.num_rows - 1, since_wp, last_wp, held, released,
+                                             gone)))
         return [p for p in phases if p.last_row >= p.first_row]
 
     def _track(self, first_row: int, last_row: int, wp_start: int, wp_end: int, held: str | None,
-               gone: frozenset[str]) -> tuple[tuple[int, int, dict[str, Array]], ...]:
+               released: str | None, gone: frozenset[str]) -> tuple[tuple[int, int, dict[str, Array]], ...]:
         """:attr:`GraspPhase.object_track` of the rows ``first_row..last_row`` that follow the plan
-        waypoints ``wp_start..wp_end``."""
+        waypoints ``wp_start..wp_end``. The object let go of at the phase's start is not
+        followed: it settles from the fingers onto its support while they open (stack3 seed 0:
+        1.2 mm down), and the phase-end pose is where it was set down."""
         plan = self.plan
         if (plan is None or plan.objects is None or last_row < first_row or wp_end <= wp_start
                 or not self._twin_waypoints()):
@@ -220,8 +225,9 @@ class CheckContext:
         names = [b.name for b in self.boxes if b.kind == "object"]
         objs = plan.objects[wp_start:wp_end + 1]  # (m, n, 7)
         span = np.max(np.linalg.norm(objs[:, :, :3] - objs[-1:, :, :3], axis=-1), axis=0)  # (n,)
-        tracked = [i for i in range(objs.shape[1]) if f"object{i}" in names and f"object{i}" != held
-                   and f"object{i}" not in gone and span[i] > TRACKED_OBJECT]
+        tracked = [i for i in range(objs.shape[1]) if f"object{i}" in names
+                   and f"object{i}" not in (held, released) and f"object{i}" not in gone
+                   and span[i] > TRACKED_OBJECT]
         if not tracked:
             return ()
         # each row follows the waypoint at the same fraction of the TCP path's arc length
