@@ -87,7 +87,8 @@ class GraspPhase:
             against the tower; not the object let go of at the phase's start), consecutive row
             ranges ``(first_row, last_row, poses)`` with the poses those objects had at the plan
             waypoint the rows follow (rows matched to waypoints by arc length along the TCP
-            path); ``object_poses`` holds the phase-end poses. Empty when nothing moved so or the plan carries no object poses.
+            path); ``object_poses`` holds the phase-end poses. Empty when nothing moved so or the
+            plan carries no object poses.
     """
 
     first_row: int
