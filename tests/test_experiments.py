@@ -153,17 +153,17 @@ def test_reference_options_in_experiment_files() -> None:
     assert ref.config == plain.config.with_preset("reference")
     assert ref.config.robust_trials == plain.config.robust_trials == 4  # the task's default stays
     assert ref.episode_id != plain.episode_id
-    explicit = experiment_from_dict({**one, "settings": {
+    explicit = experiment_from_dict({**one, "settings": {  # slide's defaults (scaled since session 11)
         "noise_normalisation": "unit", "fraction_elites_kept": 1.0,
-        "transfer": {"elite_split_mode": "counts"}}}).episodes()[0]
+        "transfer": {"elite_split_mode": "scaled"}}}).episodes()[0]
     assert explicit.episode_id == plain.episode_id
     assert set(plain.identity()["planner_config"]) == {
         "samples", "elites", "iterations", "horizon", "momentum", "init_std", "noise_beta",
         "population_decay", "fraction_elites_reused", "keep_elites", "shift_elites", "use_mean_actions",
         "shift_mean", "reset_std", "execute_best", "robust_trials", "robust_score", "robust_quantile",
         "transfer"}  # the keys episode ids hashed before issue 17
-    assert set(plain.identity()["planner_config"]["transfer"]) == {
-        "num_transferred", "elite_split", "init_distribution", "alignment", "std_floor"}
+    assert set(plain.identity()["planner_config"]["transfer"]) == {  # + slide's non-default split mode
+        "num_transferred", "elite_split", "init_distribution", "alignment", "std_floor", "elite_split_mode"}
     with pytest.raises(ConfigError, match=r"'settings\.preset' = 'fast' is invalid; valid choices: refer"):
         experiment_from_dict({**one, "settings": {"preset": "fast"}}).episodes()
 

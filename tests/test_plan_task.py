@@ -247,9 +247,11 @@ def test_transfer_score_of_the_shipped_libraries_for_stack() -> None:
     assert scores["slide"].mean > 0.0 > scores["pick_and_place"].mean
     # 0.5148 and -0.9577 with the 2 ms stack twin; the 4 ms twin (issue 19) moves them by 0.004,
     # the servo anti-windup (session 10, a hand that pushes against a block turns back sooner)
-    # slide's from 0.5168 to 0.5155 and Pick&Place's from -0.9534 to -0.9723
-    assert scores["slide"].mean == pytest.approx(0.5155, abs=1e-3)
-    assert scores["pick_and_place"].mean == pytest.approx(-0.9723, abs=1e-3)
+    # slide's from 0.5168 to 0.5155 and Pick&Place's from -0.9534 to -0.9723; the finger brake
+    # (session 11: the libraries' open fingers no longer push or land on the stack blocks) to
+    # 0.6627 and -1.0116
+    assert scores["slide"].mean == pytest.approx(0.6627, abs=1e-3)
+    assert scores["pick_and_place"].mean == pytest.approx(-1.0116, abs=1e-3)
 
 
 def test_pipeline_attempts_replan_the_same_episode_until_the_fr3_replay_passes(
