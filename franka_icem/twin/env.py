@@ -82,6 +82,32 @@ def _stopping_speed(distance: NDArray[np.float64], accel: NDArray[np.float64] | 
 
 Array = NDArray[np.float64]
 
+
+def _axis_caps(near: NDArray[np.bool_], room: Array, rel: Array,
+               held: NDArray[np.bool_]) -> tuple[Array, Array]:
+    """The brakes' per-axis caps: (..., 3) the largest speed allowed along +i and along -i.
+
+    Along axis i an object caps the speed towards its side (the sign of ``rel[..., i]``) at its
+    ``room[..., i]`` where it faces the braked box (``near`` along both other axes) and is not
+    held; on each side the tightest object counts.
+
+    Args:
+        near, room, rel: (..., n, 3) per object and axis: overlapping (now or before the TCP
+            could stop), the stopping speed for the gap, the object's offset from the box.
+        held: (..., n) objects the hand holds.
+    """
+    pos_cap = np.empty((*near.shape[:-2], 3))
+    neg_cap = np.empty((*near.shape[:-2], 3))
+    for i in range(3):
+        others = [j for j in range(3) if j != i]
+        facing = near[..., others[0]] & near[..., others[1]] & ~held  # (..., n)
+        cap = np.where(facing, room[..., i], np.inf)
+        towards = np.sign(rel[..., i])  # the object's side along i
+        pos_cap[..., i] = np.min(np.where(towards > 0, cap, np.inf), axis=-1)
+        neg_cap[..., i] = np.min(np.where(towards < 0, cap, np.inf), axis=-1)
+    return pos_cap, neg_cap
+
+
 STATE_SPEC = mujoco.mjtState.mjSTATE_INTEGRATION
 
 PERTURB_POSITION_STD = 0.001
@@ -523,16 +549,8 @@ class TwinEnv:
         # the speed from which the TCP still stops short of the clearance: it travels on for the
         # control step and the servo's lag (T) before braking at a_max: v T + v^2 / (2 a) <= d
         room = _stopping_speed(np.maximum(gap - c, 0.0), a, lag)  # (..., n, 3)
-        for i in range(3):
-            others = [j for j in range(3) if j != i]
-            facing = near[..., others[0]] & near[..., others[1]] & ~held  # (..., n)
-            towards = np.sign(rel[..., i])  # the object's side along i
-            cap = np.where(facing, room[..., i], np.inf)
-            # the largest speed allowed towards each side: the tightest object on that side
-            pos_cap = np.min(np.where(towards > 0, cap, np.inf), axis=-1)
-            neg_cap = np.min(np.where(towards < 0, cap, np.inf), axis=-1)
-            out[..., i] = np.clip(out[..., i], -neg_cap, pos_cap)
-        return out
+        pos_cap, neg_cap = _axis_caps(near, room, rel, held)
+        return np.clip(out, -neg_cap, pos_cap)
 
     def held_objects_supported(self, qpos: Array, held: NDArray[np.bool_] | None = None) -> NDArray[np.bool_]:
         """Whether every object the hand holds rests within ``release_height`` of a support.
@@ -626,15 +644,8 @@ class TwinEnv:
             closing = np.maximum(0.0, out[..., None, :] * np.sign(rel))
             near = gap - (closing * lag + closing**2 / (2.0 * a)) < -FINGER_OVERLAP
             room = _stopping_speed(np.maximum(gap - FINGER_CLEARANCE, 0.0), a, lag)  # (..., n, 3)
-            for i in range(3):
-                others = [j for j in range(3) if j != i]
-                facing = near[..., others[0]] & near[..., others[1]] & ~held  # (..., n)
-                cap = np.where(facing, room[..., i], np.inf)
-                towards = np.sign(rel[..., i])
-                up = np.min(np.where(towards > 0, cap, np.inf), axis=-1)  # tightest on each side
-                down = np.min(np.where(towards < 0, cap, np.inf), axis=-1)
-                pos_cap[..., i] = np.minimum(pos_cap[..., i], up)
-                neg_cap[..., i] = np.minimum(neg_cap[..., i], down)
+            up, down = _axis_caps(near, room, rel, held)
+            pos_cap, neg_cap = np.minimum(pos_cap, up), np.minimum(neg_cap, down)
         return np.clip(out, -neg_cap, pos_cap)
 
     def _height_above_support(self, qpos: Array, whole_footprint: bool) -> Array:
