@@ -144,6 +144,28 @@ def _start(sim_factory: list[SimRobot], trajectory: Path, tmp_path: Path, at_sta
 
 
 # --- without a robot ---------------------------------------------------------------------------
+def test_a_ctrl_c_a_library_swallows_is_still_seen() -> None:
+    """ctrl_c_latch: a SIGINT whose KeyboardInterrupt some call consumed (as a franky call that
+    checks Python's signals itself may) stays latched, and the polling loops' check raises it
+    once; outside the latch, Python's handler is back."""
+    import os
+
+    from franka_icem.execute.franky_link import CTRL_C, _raise_if_ctrl_c, ctrl_c_latch
+
+    before = signal.getsignal(signal.SIGINT)
+    with ctrl_c_latch():
+        try:
+            os.kill(os.getpid(), signal.SIGINT)
+            time.sleep(0.05)  # the handler runs here
+        except KeyboardInterrupt:
+            pass  # swallowed
+        assert CTRL_C.is_set()
+        with pytest.raises(KeyboardInterrupt):
+            _raise_if_ctrl_c()
+        _raise_if_ctrl_c()  # raised once: unlatched
+    assert signal.getsignal(signal.SIGINT) is before and not CTRL_C.is_set()
+
+
 def test_config_rejects_bad_values() -> None:
     with pytest.raises(ConfigError, match="speed-factor"):
         ExecuteConfig(host=HOST, speed_factor=1.5)

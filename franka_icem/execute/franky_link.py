@@ -18,10 +18,13 @@ Motion types (``docs/execution.md`` has the measurements):
 
 from __future__ import annotations
 
+import contextlib
 import importlib
 import logging
+import signal
+import threading
 import time
-from collections.abc import Callable
+from collections.abc import Callable, Iterator
 from dataclasses import dataclass
 from typing import Any
 
@@ -37,6 +40,41 @@ __all__ = ["FrankyLink", "HandCall", "MotionRecord", "import_franky"]
 logger = logging.getLogger(__name__)
 
 Array = NDArray[np.float64]
+
+CTRL_C = threading.Event()
+"""Set by the SIGINT handler of :func:`ctrl_c_latch`: a Ctrl-C the polling loops see even when a
+franky call consumed the ``KeyboardInterrupt`` it raised (the extension checks Python's signals
+inside its own calls; a test's SIGINT during a run was lost three times under load and the run
+COMPLETED all its segments)."""
+
+
+def _on_sigint(signum: int, frame: Any) -> None:
+    CTRL_C.set()
+    raise KeyboardInterrupt
+
+
+@contextlib.contextmanager
+def ctrl_c_latch() -> Iterator[None]:
+    """Within: SIGINT sets :data:`CTRL_C` and raises ``KeyboardInterrupt`` (Python's default
+    does only the latter); the previous handler comes back after. A no-op off the main thread."""
+    if threading.current_thread() is not threading.main_thread():
+        yield
+        return
+    CTRL_C.clear()
+    previous = signal.signal(signal.SIGINT, _on_sigint)
+    try:
+        yield
+    finally:
+        signal.signal(signal.SIGINT, previous)
+        CTRL_C.clear()
+
+
+def _raise_if_ctrl_c() -> None:
+    """Raise the ``KeyboardInterrupt`` of a latched Ctrl-C (and unlatch it)."""
+    if CTRL_C.is_set():
+        CTRL_C.clear()
+        raise KeyboardInterrupt
+
 
 POLL_PERIOD = 0.002
 """[s] how often the calling thread looks at a running motion."""
@@ -220,6 +258,7 @@ class FrankyLink:
             t_start = time.monotonic()
             while True:
                 time.sleep(POLL_PERIOD)
+                _raise_if_ctrl_c()
                 if not robot.is_in_control:
                     if rec.n > 0 or time.monotonic() - t_start > 2.0:
                         break
@@ -238,6 +277,7 @@ class FrankyLink:
                     robot.move(end_motion(), asynchronous=True)
                     break
         except KeyboardInterrupt:
+            CTRL_C.clear()
             interrupted = True
             stop_index = rec.n
             logger.warning("Ctrl-C: stopping the arm with a stop motion")
@@ -286,9 +326,12 @@ class FrankyLink:
             try:
                 while self.robot.is_in_control:
                     time.sleep(POLL_PERIOD)
+                    _raise_if_ctrl_c()
                 self.robot.join_motion()
+                _raise_if_ctrl_c()
                 return error, late
             except KeyboardInterrupt:
+                CTRL_C.clear()
                 if interrupted or late:  # a second Ctrl-C while stopping: keep waiting for the stop
                     logger.warning("Ctrl-C again: waiting for the stop motion to end")
                     continue
@@ -403,12 +446,15 @@ class FrankyLink:
             else:
                 future = g.move_async(action.width, action.speed)
             while not future.wait(0.02):
+                _raise_if_ctrl_c()
                 if time.monotonic() - t0 > timeout:
                     g.stop()
                     return HandCall(False, float(g.width), bool(g.is_grasped), time.monotonic() - t0,
                                     f"no answer within {timeout:.1f} s (hand stopped)")
             ok = bool(future.get())
+            _raise_if_ctrl_c()
         except KeyboardInterrupt:
+            CTRL_C.clear()
             try:
                 g.stop()
             except Exception as exc:  # pragma: no cover

@@ -30,7 +30,7 @@ from numpy.typing import NDArray
 
 from franka_icem.errors import ExecutionRefused
 from franka_icem.execute.config import ExecuteConfig
-from franka_icem.execute.franky_link import FrankyLink, MotionRecord
+from franka_icem.execute.franky_link import FrankyLink, MotionRecord, ctrl_c_latch
 from franka_icem.execute.log import ExecutionLog, SampleBlock
 from franka_icem.execute.preflight import (
     PreflightResult,
@@ -193,6 +193,13 @@ def execute_trajectory(
             progress(text)
 
     pre = check_trajectory_file(path, force=cfg.force)
+    with ctrl_c_latch():  # a Ctrl-C is seen by the polling loops even if franky consumed it
+        return _execute(pre, cfg, confirm, log_path, say)
+
+
+def _execute(pre: PreflightResult, cfg: ExecuteConfig, confirm: Callable[[str], bool] | None,
+             log_path: str | Path | None, say: Callable[[str], None]) -> ExecutionReport:
+    """:func:`execute_trajectory` after the pre-flight checks."""
     run = _connect(pre, cfg, log_path, say)
     stopped = _move_to_start(run, confirm)
     if stopped is not None:
