@@ -615,6 +615,34 @@ def test_anti_windup_leaves_free_motion_alone() -> None:
     assert_allclose(paths[0], paths[1], atol=0)
 
 
+def _drive_into_x_bound(env: TwinEnv) -> tuple[np.ndarray, np.ndarray]:
+    """Full +x action from the start for 40 steps: (TCP x per step, x acceleration per step)."""
+    env.reset(0)
+    xs = []
+    for _ in range(40):
+        env.step(np.array([1.0, 0.0, 0.0, 0.0]))
+        xs.append(env.tcp[0])
+    v = np.diff(np.array(xs)) / env.control_dt
+    return np.array(xs), np.diff(v) / env.control_dt
+
+
+def test_bound_brake_stops_at_the_workspace_bound_within_the_accel_bound() -> None:
+    """bound_brake: driven at full speed into its x bound, the slide twin's TCP decelerates at no
+    more than tcp_max_accel (the old rule: 5.2 m/s^2 against 2.0) and still ends within 1 mm of
+    the bound, never past it. Off, it is the session-11 rule."""
+    on = _variant("slide", bound_brake=True)
+    off = _variant("slide", bound_brake=False)
+    assert default_twin("slide").physics.bound_brake and not default_twin("stack").physics.bound_brake
+    a_max = on.tcp_max_accel[0]
+    x_on, acc_on = _drive_into_x_bound(on)
+    x_off, acc_off = _drive_into_x_bound(off)
+    bound = on.bounds_high[0]
+    assert np.max(np.abs(acc_on)) <= 1.02 * a_max
+    assert np.max(np.abs(acc_off)) > 2.0 * a_max  # the corner the FR3 export had to slow for
+    assert np.max(x_on) <= bound + 1e-4 and x_on[-1] > bound - 1e-3
+    assert np.max(x_on) > 0.62 and np.max(np.abs(np.diff(x_on[:10]) - np.diff(x_off[:10]))) < 1e-12
+
+
 def test_perturb_states_moves_only_free_objects_a_little() -> None:
     """Robust planning's variations: objects away from the fingers move by at most two stds in xy
     and turn about z by at most two stds; an object at the fingers, the hand and the rest of the

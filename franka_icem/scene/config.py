@@ -190,6 +190,17 @@ class PhysicsConfig:
             with reversals, at the workspace bounds too), so 3 mm and two steps leave free motion
             alone; a blocked servo still presses with its ``tcp_force`` (3 mm of
             lead is 100 N of spring). 0 switches both off.
+        bound_brake: with ``tcp_limits``, the speed towards a workspace bound ``d`` away is
+            capped with the brakes' stopping rule ``v T + v^2 / (2 a) <= d`` (``T`` the control
+            step plus the servo's lag, ``a`` the axis' ``tcp_max_accel``) instead of
+            ``v <= sqrt(2 a d)``. The latter ignores that a command acts for a whole step and that
+            the TCP lags its target: the hand reaches the bound at speed and stops within one or
+            two steps, 5-6 m/s^2 on a slide strike against its x bound (bound 2.0). The export
+            follows the plan's timing, so at such a corner the FR3 must slow down (3.5 times
+            the joint acceleration limit), and it starts braking during the strike itself: the
+            mechanism of slide seeds 5 and 9 in session 11 (puck 83-84 mm short). Off by default
+            (the rule of the session-11 table for every task but slide, whose scene sets it);
+            ``docs/tasks.md``.
     """
 
     timestep: float = 0.002
@@ -220,6 +231,7 @@ class PhysicsConfig:
     setdown_brake: bool = True
     finger_brake: bool = True
     target_lead: float = 0.003
+    bound_brake: bool = False
 
     @property
     def control_dt(self) -> float:

@@ -91,6 +91,7 @@ def _read_physics(t: TomlTable | None) -> PhysicsConfig:
         setdown_brake=t.boolean("setdown_brake", True),
         finger_brake=t.boolean("finger_brake", True),
         target_lead=t.number("target_lead", 0.003, lo=0.0, hi=0.5, unit="m"),
+        bound_brake=t.boolean("bound_brake", False),
     )
     t.finish()
     return cfg

@@ -192,6 +192,7 @@ class TwinEnv:
         self.release_height = cfg.physics.release_height if self.gripper_binary and n_obj else 0.0
         self.setdown_braked = self.tcp_limits and self.release_height > 0.0 and cfg.physics.setdown_brake
         self.target_lead = cfg.physics.target_lead if self.tcp_limits else 0.0
+        self.bound_brake = self.tcp_limits and cfg.physics.bound_brake
         self.finger_braked = braked and self.gripper_binary and cfg.physics.finger_brake
         self._uses_held = self.release_height > 0.0 or self.housing_clearance > 0.0 or self.finger_braked
         layers = cfg.shelf.layers if cfg.shelf is not None else ()
@@ -490,7 +491,8 @@ class TwinEnv:
         The request is scaled into the speed ellipsoid ``|v / tcp_max_speed| <= 1``, the change
         from ``v_prev`` into the ellipsoid ``|dv / (tcp_max_accel * control_dt)| <= 1``, and
         each axis is capped at ``sqrt(2 a_max d)`` towards a workspace bound ``d`` away, so the
-        TCP can always stop there at ``tcp_max_accel``.
+        TCP can always stop there at ``tcp_max_accel`` (with ``bound_brake``: at the brakes'
+        ``v T + v^2 / (2 a_max) <= d``, which allows for the control step and the servo's lag).
 
         Args:
             tcp: (..., 3) [m] current TCP.
@@ -509,6 +511,9 @@ class TwinEnv:
         v = v_prev + dv / np.maximum(ratio, 1.0)
         room_high = np.maximum(self.bounds_high - tcp, 0.0)
         room_low = np.maximum(tcp - self.bounds_low, 0.0)
+        if self.bound_brake:
+            a, lag = self.tcp_max_accel, self._stop_delay
+            return np.clip(v, -_stopping_speed(room_low, a, lag), _stopping_speed(room_high, a, lag))
         return np.clip(v, -np.sqrt(2.0 * self.tcp_max_accel * room_low),
                        np.sqrt(2.0 * self.tcp_max_accel * room_high))
 
