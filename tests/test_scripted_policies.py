@@ -39,8 +39,8 @@ def test_scripted_policy_solves_task(name: str) -> None:
 
 def test_scripted_policy_solves_slide_mostly() -> None:
     # the puck leaves the fingers with the pusher's peak speed within a control step (the servo
-    # lags its target), so the scripted release lands within 5 cm on about 5 of 6 seeds (25 of
-    # 30 measured); require 70 %
+    # lags its target), so the scripted release lands within 5 cm on about 4 of 5 seeds (16 of
+    # 20 with bound_brake, 19 of 20 without); require 70 %
     env = TwinEnv(default_twin("slide"))
     results = [run_episode(env, seed, scripted=True)[0] for seed in SLIDE_SEEDS]
     assert sum(results) >= 14, f"slide: {sum(results)} / {len(results)}"

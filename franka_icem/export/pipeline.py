@@ -22,6 +22,7 @@ __all__ = [
     "default_output",
     "export_from_file",
     "export_from_plan",
+    "ik_obstacles",
     "newest_plan",
     "trajectory_from_plan",
 ]
@@ -59,7 +60,7 @@ def default_output(source: Path, fmt: str) -> Path:
     return source.parent / f"{stem}{tag}{default_suffix(fmt)}"
 
 
-def _ik_obstacles(boxes: Sequence[SceneBox]) -> tuple[Any, ...]:
+def ik_obstacles(boxes: Sequence[SceneBox]) -> tuple[Any, ...]:
     """Table and shelf boxes for the IK (objects are what it must reach, not avoid)."""
     import pinocchio as pin
 
@@ -106,8 +107,8 @@ def trajectory_from_plan(
             f"parameterisation (franka_icem.timing.retime) stages, which are missing ({exc}); "
             "export an existing trajectory with --trajectory instead"
         ) from exc
-    ik_obstacles = None if obstacles is None else _ik_obstacles(obstacles)
-    path = plan_to_joint_path(plan, start_q=start_q, obstacles=ik_obstacles)
+    boxes = None if obstacles is None else ik_obstacles(obstacles)
+    path = plan_to_joint_path(plan, start_q=start_q, obstacles=boxes)
     traj = retime(path, retime_config)
     return traj, {"ik": dict(path.metadata), "retime": dict(traj.metadata)}
 
