@@ -204,7 +204,8 @@ def test_dynamic_task_succeeds_on_the_fr3_replay(task: str, seed: int, tmp_path:
     """A push and a slide that succeed in the twin succeed on the FR3 replay: the twin moves only
     as the FR3 can, the export keeps the plan's timing, and both plan robustly over 4 scenario
     worlds. Seed 0 of each failed on the FR3 before robust planning (push: 184 mm from the goal,
-    slide: 50.3 mm); with it: 11.3 and 39.3 mm."""
+    slide: 50.3 mm); with it: 11.3 and 39.3 mm; slide with bound_brake and its goals at 0.73-0.79 m
+    (session 12): 26.3 mm, arm / twin duration 1.007."""
     from franka_icem.pipeline import PipelineConfig, run_pipeline
 
     result = run_pipeline(TaskPlanConfig(task=task, seed=seed),
