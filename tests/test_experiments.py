@@ -209,7 +209,8 @@ def test_bad_definitions(data: dict[str, Any], match: str) -> None:
 def test_shipped_definitions_expand_with_bounded_episodes() -> None:
     expected = {"main_result": 140, "ablation_upstream": 70, "ablation_tl_rr": 120, "ablation_samples": 60,
                 "ablation_elites": 60, "shelf2_transfer": 20, "pipeline_all_tasks": 80,
-                "robust_planning_stack": 10, "fetch_benchmark": 100, "matched_transfer": 120}
+                "robust_planning_stack": 10, "fetch_benchmark": 100, "matched_transfer": 120,
+                "rr_horizon": 6}
     found = {p.stem: p for p in DEFINITIONS.glob("*.toml")}
     if importlib.util.find_spec("gymnasium_robotics") is None:  # the fetch extra is not installed
         del expected["fetch_benchmark"], found["fetch_benchmark"]
