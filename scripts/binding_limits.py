@@ -20,13 +20,13 @@ from __future__ import annotations
 import argparse
 
 import numpy as np
-import toppra
 
 from franka_icem.cartesian_plan import load_plan
 from franka_icem.export.pipeline import ik_obstacles
 from franka_icem.ik.plan_to_path import plan_to_joint_path
 from franka_icem.timing.config import RetimeConfig
 from franka_icem.timing.retime import plan_waypoints
+from franka_icem.timing.toppra_segment import plan_time_spline
 from franka_icem.validation.scene import obstacles_from_plan
 
 
@@ -44,13 +44,12 @@ def main() -> None:
         parser.error("the joint path has no plan timing (plan_dt); nothing to compare")
     cfg = RetimeConfig()
     env = cfg.envelope()
-    ends = np.concatenate([np.zeros(7), [1.0]])
     for k, seg in enumerate(path.segments):
         if seg.kind != "follow":
             continue
         q, t = plan_waypoints(seg, path.plan_dt)
         t = t - t[0]
-        spline = toppra.SplineInterpolator(t, np.column_stack([q, t]), bc_type=((1, ends), (1, ends)))
+        spline = plan_time_spline(q, t)
         ts = np.arange(0.0, t[-1], args.every)
         q_s = np.asarray(spline(ts))[:, :7]
         dq = np.asarray(spline(ts, 1))[:, :7]

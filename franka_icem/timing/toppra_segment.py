@@ -28,7 +28,7 @@ from franka_icem.errors import TimeParameterizationError
 from franka_icem.joint_trajectory import SAMPLE_PERIOD
 from franka_icem.limits import ARM_JOINT_NAMES, FR3Limits
 
-__all__ = ["ToppraReference", "arc_length", "plan_timed_reference", "toppra_reference"]
+__all__ = ["ToppraReference", "arc_length", "plan_time_spline", "plan_timed_reference", "toppra_reference"]
 
 logger = logging.getLogger(__name__)
 
@@ -162,6 +162,14 @@ _TIME_AXIS_ACCEL = 1e6
 """[1/s] acceleration bound of the plan-time coordinate: none in practice."""
 
 
+def plan_time_spline(q: Array, t: Array) -> Any:
+    """The path :func:`plan_timed_reference` times: a cubic spline through ``(t[k], q[k])`` with
+    plan time itself as an eighth coordinate, at rest at both ends (joint velocity 0, plan time
+    advancing at 1). ``t`` [s] starts at 0; evaluated at ``t`` it gives the plan's own timing."""
+    ends = np.concatenate([np.zeros(7), [1.0]])
+    return toppra.SplineInterpolator(t, np.column_stack([q, t]), bc_type=((1, ends), (1, ends)))
+
+
 def plan_timed_reference(
     q: Array,
     plan_time: Array,
@@ -209,8 +217,7 @@ def plan_timed_reference(
             f"plan times must be {q.shape[0]} strictly increasing values, got shape {t.shape}")
     t = t - t[0]
     span = float(t[-1])
-    ends = np.concatenate([np.zeros(7), [1.0]])
-    path = toppra.SplineInterpolator(t, np.column_stack([q, t]), bc_type=((1, ends), (1, ends)))
+    path = plan_time_spline(q, t)
     n_grid = int(np.clip(np.ceil(span / grid_period), min_gridpoints - 1, max_gridpoints - 1)) + 1
     grid = np.union1d(np.linspace(0.0, span, n_grid), t)
     grid = grid[np.concatenate([[True], np.diff(grid) > 1e-9 * max(span, 1.0)])]

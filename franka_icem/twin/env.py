@@ -203,6 +203,8 @@ class TwinEnv:
         self._stop_delay = ph.control_dt + self._servo_lag
         """[s] how long a commanded velocity goes on moving the TCP: the control step plus the
         servo's lag behind its target."""
+        self._bound_delay = self._stop_delay if self.bound_brake else 0.0
+        """[s] the delay the stop at the workspace bounds allows for: 0 gives ``sqrt(2 a d)``."""
         self.gripper_ctrl_idx = int(m.actuator("fr3_gripper").id)
         self._goal_mocap = np.array(
             [m.body(f"{GOAL_PREFIX}{k}").mocapid[0] for k in range(max(1, task.n_goals))])
@@ -511,11 +513,8 @@ class TwinEnv:
         v = v_prev + dv / np.maximum(ratio, 1.0)
         room_high = np.maximum(self.bounds_high - tcp, 0.0)
         room_low = np.maximum(tcp - self.bounds_low, 0.0)
-        if self.bound_brake:
-            a, lag = self.tcp_max_accel, self._stop_delay
-            return np.clip(v, -_stopping_speed(room_low, a, lag), _stopping_speed(room_high, a, lag))
-        return np.clip(v, -np.sqrt(2.0 * self.tcp_max_accel * room_low),
-                       np.sqrt(2.0 * self.tcp_max_accel * room_high))
+        a, delay = self.tcp_max_accel, self._bound_delay
+        return np.clip(v, -_stopping_speed(room_low, a, delay), _stopping_speed(room_high, a, delay))
 
     def housing_brake(self, qpos: Array, v: Array, held: NDArray[np.bool_] | None = None) -> Array:
         """Cap a commanded TCP velocity so the hand housing keeps ``housing_clearance`` from every
