@@ -173,3 +173,112 @@ def test_cli_report_baseline(results: Path, tmp_path: Path) -> None:
     assert res.exit_code == 2
     assert "baseline 'PPO' is no cell's label or planner" in " ".join(res.output.split())
     assert not (tmp_path / "bad").exists()
+
+
+# A second experiment on the same task and seeds as PLAN: a cell of cmp's seeds 0-9 with another
+# experiment name (its own results file), whose cell "C" succeeds on seeds 0-4 in 40 + s steps, and
+# a pipeline cell "R" (all successes, 12 + s steps) with a longer limit.
+OTHER: dict[str, Any] = {
+    "name": "cmp_other", "task": "push", "max_steps": 50, "seeds": "0-9",
+    "cell": [{"planner": "icem", "reward": "dense", "label": "C"}],
+}
+OTHER_PIPE: dict[str, Any] = {
+    "name": "cmp_other_pipe", "mode": "pipeline", "task": "push", "max_steps": 80, "seeds": "0-9",
+    "cell": [{"planner": "icem-tl", "transfer_from": "push", "label": "R"}],
+}
+
+
+def _write_other(path: Path) -> None:
+    with ResultsFile(path) as out:
+        for e in experiment_from_dict(OTHER).episodes():
+            won = e.seed < 5
+            out.append({**episode_row(e), "status": "ok", "success": won, "steps": 40 + e.seed if won else 50,
+                        "wall_time_s": 1.0, "physics_steps": 100})
+        for e in experiment_from_dict(OTHER_PIPE).episodes():
+            out.append({**episode_row(e), "status": "ok", "success": True, "steps": 12 + e.seed,
+                        "wall_time_s": 1.0, "physics_steps": 100, "validated": True, "fr3_success": True})
+
+
+def test_group_by_task_compares_across_files(results: Path, tmp_path: Path) -> None:
+    other = tmp_path / "other.csv"
+    _write_other(other)
+    out = tmp_path / "pooled"
+    report = write_report([results, other], out, figures=False, baseline="A", group_by="task")
+    pairs = [(c.label, c.reference_label, c.reference_experiment, c.measure) for c in report.comparisons]
+    # every push cell, of either file, against cmp's A; the pipeline cell R only on twin success
+    # (A is a plan cell); reach keeps its own pair (no A there: its first cell, Q)
+    assert pairs == [("B", "A", "cmp", "twin"), ("D", "A", "cmp", "twin"), ("C", "A", "cmp", "twin"),
+                     ("R", "A", "cmp", "twin"), ("P", "Q", "cmp_pipe", "twin"), ("P", "Q", "cmp_pipe", "fr3")]
+    by = {c.label: c for c in report.comparisons if c.measure == "twin"}
+    c = by["C"]
+    assert (c.experiment, c.shared_seeds, c.only_cell, c.only_reference) == ("cmp_other", 10, 0, 3)
+    a = [15 + s if s in WINS["A"] else 51 for s in range(10)]
+    d = np.array([(35 + s if s < 5 else 51) - a[s] for s in range(10)], dtype=float)
+    np.testing.assert_allclose(c.wilcoxon_p, sps.wilcoxon(d[d != 0]).pvalue, rtol=1e-12)
+    # R's limit is 80: a failure would count as 81 on both sides, and the report says so
+    r = by["R"]
+    d_r = np.array([(7 + s) - a[s] for s in range(10)], dtype=float)
+    d_r[8:] = [7 + 8 - 81, 7 + 9 - 81]
+    np.testing.assert_allclose(r.steps_difference, hodges_lehmann(d_r)[0], atol=1e-12)
+    md = report.markdown.read_text()
+    assert "`results.csv`, `other.csv`" in md.splitlines()[0]
+    assert "across the experiments and modes" in md
+    assert "`R` (limit 80 steps) against `A` (limit 50): the limits differ, so a failure counts as 81" in md
+    with (out / "comparisons.csv").open() as f:
+        assert {row["reference_experiment"] for row in csv.DictReader(f)} == {"cmp", "cmp_pipe"}
+    # the default grouping keeps the files' experiments apart: C and R have no reference but themselves
+    apart = write_report([results, other], tmp_path / "apart", figures=False, baseline="A")
+    assert {c.label for c in apart.comparisons} == {"B", "D", "P"}
+
+
+def test_report_cell_filter_and_bad_grouping(results: Path, tmp_path: Path) -> None:
+    other = tmp_path / "other.csv"
+    _write_other(other)
+    report = write_report([results, other], tmp_path / "some", figures=False, baseline="A",
+                          group_by="task", labels=["A", "C"])
+    assert [c.label for c in report.cells] == ["A", "C"]
+    assert [(c.label, c.reference_label) for c in report.comparisons] == [("C", "A")]
+    md = report.markdown.read_text()
+    assert "\n| cmp | push | A |" in md and "\n| cmp_other | push | C |" in md
+    assert "| B |" not in md and "| R |" not in md and "reach" not in md
+    assert "20 rows, 2 cells" in md
+    with pytest.raises(ConfigError,
+                       match=r"no cell is labelled 'Z'; labels: 'B', 'A', 'D', 'C', 'R', 'Q', 'P'"):
+        write_report([results, other], tmp_path / "z", figures=False, labels=["Z"])
+    with pytest.raises(ConfigError, match="unknown grouping 'seed'; valid: experiment, task"):
+        write_report(results, tmp_path / "g", figures=False, group_by="seed")
+    assert not (tmp_path / "z").exists() and not (tmp_path / "g").exists()
+
+
+def test_ambiguous_baseline_across_experiments(results: Path, tmp_path: Path) -> None:
+    clash = tmp_path / "clash.csv"
+    spec = {**OTHER, "cell": [{"planner": "icem", "reward": "dense", "label": "A"}]}
+    with ResultsFile(clash) as out:
+        for e in experiment_from_dict(spec).episodes():
+            out.append({**episode_row(e), "status": "ok", "success": True, "steps": 30,
+                        "wall_time_s": 1.0, "physics_steps": 100})
+    with pytest.raises(ConfigError, match="baseline 'A' is the label of a push cell in several "
+                                          "experiments: cmp, cmp_other"):
+        write_report([results, clash], tmp_path / "x", figures=False, baseline="A", group_by="task")
+    # within experiments the same labels are no clash
+    assert write_report([results, clash], tmp_path / "y", figures=False, baseline="A").comparisons
+
+
+def test_cli_report_several_files(results: Path, tmp_path: Path) -> None:
+    other = tmp_path / "other.csv"
+    _write_other(other)
+    runner = CliRunner()
+    res = runner.invoke(app, ["report", str(results), str(other), "-o", str(tmp_path / "out"), "--no-figures",
+                              "--baseline", "A", "--group-by", "task", "--cell", "A", "--cell", "R"])
+    assert res.exit_code == 0, res.output
+    with (tmp_path / "out" / "comparisons.csv").open() as f:
+        assert [(r["label"], r["reference_label"]) for r in csv.DictReader(f)] == [("R", "A")]
+    for argv, message in (
+            (["--group-by", "cell"], "unknown grouping 'cell'; valid: experiment, task"),
+            (["--cell", "nope"], "no cell is labelled 'nope'"),
+            (["--parquet"], "--parquet converts one results file; 2 were given")):
+        res = runner.invoke(app, ["report", str(results), str(other), "-o", str(tmp_path / "bad"),
+                                  "--no-figures", *argv])
+        assert res.exit_code == 2, res.output
+        assert message in " ".join(res.output.split())
+    assert not (tmp_path / "bad").exists()

@@ -12,6 +12,7 @@ from rich.progress import BarColumn, Progress, TextColumn, TimeElapsedColumn, Ti
 from rich.table import Table
 
 from franka_icem.cli._app import app, console, err_console, handle_errors
+from franka_icem.errors import ConfigError
 from franka_icem.planners import PLANNER_NAMES
 from franka_icem.tasks import TASK_NAMES
 
@@ -183,31 +184,46 @@ def _print_episodes(episodes: Any, pending: set[str]) -> None:
 @app.command()
 @handle_errors
 def report(
-    results: Annotated[Path, typer.Argument(help="Results file written by `franka-icem experiment`.")],
+    results: Annotated[list[Path], typer.Argument(
+        help="Results file(s) written by `franka-icem experiment`; several are read together.")],
     out_dir: Annotated[Path, typer.Option(
         "-o", "--out-dir", help="Directory for report.md, aggregate.csv, comparisons.csv and the figures.")
     ] = Path("report"),
     figures: Annotated[bool, typer.Option("--figures/--no-figures", help="Draw the PNG figures.")] = True,
     parquet: Annotated[bool, typer.Option(
-        "--parquet", help="Also write the rows as results.parquet (needs pyarrow).")] = False,
+        "--parquet", help="Also write the rows as results.parquet (needs pyarrow; one results file only).")
+    ] = False,
     baseline: Annotated[str | None, typer.Option(
         "--baseline", metavar="LABEL",
         help="Reference cell of each task's comparisons: the cell with this label, else the cell with "
              "this planner (e.g. icem), else the task's first cell. Default: each task's first cell "
              "in the report's table.")] = None,
+    group_by: Annotated[str, typer.Option(
+        "--group-by", metavar="experiment|task",
+        help="Compare within each experiment, task and mode (experiment), or within each task "
+             "across the experiments and modes of the files (task: for cells of several results "
+             "files that ran the same seeds on the same scene).")] = "experiment",
+    cell: Annotated[list[str] | None, typer.Option(
+        "--cell", metavar="LABEL",
+        help="Report only the cells with this label; repeatable. Default: every cell.")] = None,
 ) -> None:
-    """Aggregate a results file per cell (episodes that differ only by seed): success rate, std
-    over seeds, 95 % Wilson interval, mean steps and wall time; compare every cell of a task
-    (same experiment and mode) with the task's reference cell (--baseline): Fisher's exact test
-    and Newcombe's interval of the rate difference, and over shared seeds McNemar's exact test,
-    the Wilcoxon signed-rank and sign tests on steps to success (a failure counts as max steps +
-    1) with the Hodges-Lehmann difference and rank-biserial r; write report.md, aggregate.csv,
-    comparisons.csv and the figures whose cells the results contain."""
+    """Aggregate results per cell (episodes that differ only by seed): success rate, std over
+    seeds, 95 % Wilson interval, mean steps and wall time; compare every cell of a task (same
+    experiment and mode, or with --group-by task any cell of the task) with the task's reference
+    cell (--baseline): Fisher's exact test and Newcombe's interval of the rate difference, and over
+    shared seeds McNemar's exact test, the Wilcoxon signed-rank and sign tests on steps to success
+    (a failure counts as max steps + 1) with the Hodges-Lehmann difference and rank-biserial r;
+    write report.md, aggregate.csv, comparisons.csv and the figures whose cells the results
+    contain."""
     from franka_icem.experiments.report import write_report
     from franka_icem.experiments.results import write_parquet
 
-    result = write_report(results, out_dir, figures=figures, baseline=baseline)
-    table = Table(title=f"{results.name}: {len(result.cells)} cells")
+    if parquet and len(results) != 1:
+        raise ConfigError(f"--parquet converts one results file; {len(results)} were given")
+    result = write_report(results, out_dir, figures=figures, baseline=baseline, group_by=group_by,
+                          labels=cell or None)
+    names = ", ".join(p.name for p in results)
+    table = Table(title=f"{names}: {len(result.cells)} cells")
     for col in ("task", "label", "n", "success", "95 % CI", "errors"):
         table.add_column(col)
     for c in result.cells:
@@ -216,5 +232,5 @@ def report(
     console.print(table)
     written = [result.markdown, result.aggregate_csv, result.comparisons_csv, *result.figures]
     if parquet:
-        written.append(write_parquet(results, Path(out_dir) / "results.parquet"))
+        written.append(write_parquet(results[0], Path(out_dir) / "results.parquet"))
     console.print("wrote " + ", ".join(escape(str(p)) for p in written))

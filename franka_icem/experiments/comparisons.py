@@ -1,9 +1,12 @@
 """Comparisons of cells with their task's reference cell: tests of success and of steps to success.
 
-Cells are compared within a *group*: the cells of one experiment, task and mode (they differ in
-planner, reward, transfer source or settings). Each group has one reference cell, the one named by
-``baseline`` (a cell label, else a planner name) or its first cell in the report's order, and every
-other cell of the group is compared with it (:func:`compare_with_references`).
+Cells are compared within a *group*: by default the cells of one experiment, task and mode (they
+differ in planner, reward, transfer source or settings); with ``group_by="task"`` all cells of a
+task, whatever experiment or mode they come from, so that results files of several experiments
+that ran the same seeds on the same scene can share one reference (:data:`GROUPINGS`). Each group
+has one reference cell, the one named by ``baseline`` (a cell label, else a planner name) or its
+first cell in the report's order, and every other cell of the group is compared with it
+(:func:`compare_with_references`).
 
 One comparison (:class:`Comparison`) takes one success measure: success in the twin, and in
 pipeline mode also success on the FR3 replay (a second row). It holds:
@@ -44,13 +47,20 @@ from franka_icem.stats import (
     wilcoxon_signed_rank_test,
 )
 
-__all__ = ["MEASURES", "Comparison", "compare_cells", "compare_with_references", "group_key",
-           "reference_cells"]
+__all__ = ["ANY", "GROUPINGS", "MEASURES", "Comparison", "check_grouping", "compare_cells",
+           "compare_with_references", "group_key", "reference_cells"]
 
 log = logging.getLogger(__name__)
 
 MEASURES: tuple[str, ...] = ("twin", "fr3")
 """Success measures: the task's success test in the twin; the FR3 replay's verdict (pipeline)."""
+
+GROUPINGS: tuple[str, ...] = ("experiment", "task")
+"""What a comparison group is: ``experiment`` (one experiment's cells of one task and mode) or
+``task`` (every cell of a task, across experiments and modes)."""
+
+ANY = "*"
+"""The experiment and mode of a group key that spans them (``group_by="task"``)."""
 
 
 @dataclass(frozen=True)
@@ -63,7 +73,7 @@ class Comparison:
         experiment, task, mode: the group.
         measure: ``twin`` (success in the twin) or ``fr3`` (success on the FR3 replay).
         cell_id, label: the compared cell.
-        reference_id, reference_label: the reference cell.
+        reference_id, reference_label, reference_experiment: the reference cell.
         n, reference_n: finished episodes of each (``pipeline_n`` for ``fr3``).
         successes, reference_successes: of those, the successful ones.
         shared_seeds: seeds both cells finished (the paired episodes); 0: unpaired.
@@ -92,6 +102,7 @@ class Comparison:
     label: str
     reference_id: str
     reference_label: str
+    reference_experiment: str
     n: int
     reference_n: int
     successes: int
@@ -168,7 +179,8 @@ def compare_cells(cell: CellStats, reference: CellStats, measure: str = "twin") 
     return Comparison(
         experiment=cell.experiment, task=cell.task, mode=cell.mode, measure=measure,
         cell_id=cell.cell_id, label=cell.label, reference_id=reference.cell_id,
-        reference_label=reference.label, n=n, reference_n=n_ref, successes=k, reference_successes=k_ref,
+        reference_label=reference.label, reference_experiment=reference.experiment,
+        n=n, reference_n=n_ref, successes=k, reference_successes=k_ref,
         shared_seeds=len(shared), only_cell=only_cell, only_reference=only_ref,
         rate_difference=diff, rate_difference_low=low, rate_difference_high=high,
         fisher_p=fisher_exact_test(k, n, k_ref, n_ref),
@@ -180,13 +192,31 @@ def compare_cells(cell: CellStats, reference: CellStats, measure: str = "twin") 
     )
 
 
-def group_key(cell: CellStats) -> tuple[str, str, str]:
-    """The group a cell is compared within: (experiment, task, mode)."""
+def check_grouping(group_by: str) -> str:
+    """``group_by`` if it is one of :data:`GROUPINGS`.
+
+    Raises:
+        ConfigError: naming the valid ones.
+    """
+    if group_by not in GROUPINGS:
+        raise ConfigError(f"unknown grouping {group_by!r}; valid: {', '.join(GROUPINGS)}")
+    return group_by
+
+
+def group_key(cell: CellStats, group_by: str = "experiment") -> tuple[str, str, str]:
+    """The group a cell is compared within: (experiment, task, mode), or with ``group_by="task"``
+    (:data:`ANY`, task, :data:`ANY`).
+
+    Raises:
+        ConfigError: for an unknown ``group_by``.
+    """
+    if check_grouping(group_by) == "task":
+        return ANY, cell.task, ANY
     return cell.experiment, cell.task, cell.mode
 
 
-def reference_cells(cells: Sequence[CellStats],
-                    baseline: str | None = None) -> dict[tuple[str, str, str], CellStats]:
+def reference_cells(cells: Sequence[CellStats], baseline: str | None = None,
+                    group_by: str = "experiment") -> dict[tuple[str, str, str], CellStats]:
     """The reference cell of each group (:func:`group_key`).
 
     In each group, the first cell (in the order of ``cells``) whose label is ``baseline``, else
@@ -196,17 +226,20 @@ def reference_cells(cells: Sequence[CellStats],
     Args:
         cells: the cells, e.g. of :func:`~franka_icem.experiments.cells.aggregate`.
         baseline: a cell label or planner name, or None.
+        group_by: ``experiment`` or ``task`` (:data:`GROUPINGS`).
 
     Returns:
         The reference of every group, groups in the order of their first cell.
 
     Raises:
         ConfigError: if ``baseline`` matches no cell's label or planner at all (a typo), naming the
-            labels and planners there are.
+            labels and planners there are; if, grouped by task, it is the label of cells of two
+            or more experiments in one group (which one is meant is not clear); for an unknown
+            ``group_by``.
     """
     groups: dict[tuple[str, str, str], list[CellStats]] = {}
     for c in cells:
-        groups.setdefault(group_key(c), []).append(c)
+        groups.setdefault(group_key(c, group_by), []).append(c)
     if baseline is not None and not any(baseline in (c.label, c.planner) for c in cells):
         labels = ", ".join(repr(x) for x in dict.fromkeys(c.label for c in cells))
         planners = ", ".join(dict.fromkeys(c.planner for c in cells))
@@ -216,6 +249,12 @@ def reference_cells(cells: Sequence[CellStats],
     for key, group in groups.items():
         match = None
         if baseline is not None:
+            named = [c for c in group if c.label == baseline]
+            if len({c.experiment for c in named}) > 1:
+                raise ConfigError(
+                    f"baseline {baseline!r} is the label of a {key[1]} cell in several experiments: "
+                    f"{', '.join(dict.fromkeys(c.experiment for c in named))}; keep one of them out "
+                    "(report --cell) or give them other labels")
             match = next((c for c in group if c.label == baseline), None) or next(
                 (c for c in group if c.planner == baseline), None)
             if match is None:
@@ -225,29 +264,33 @@ def reference_cells(cells: Sequence[CellStats],
     return refs
 
 
-def compare_with_references(cells: Sequence[CellStats], baseline: str | None = None) -> list[Comparison]:
+def compare_with_references(cells: Sequence[CellStats], baseline: str | None = None,
+                            group_by: str = "experiment") -> list[Comparison]:
     """Every cell compared with its group's reference (:func:`reference_cells`).
 
-    Plan-mode groups give one comparison per cell (twin success), pipeline-mode groups two (twin,
-    then FR3 success). A group of one cell gives none.
+    A cell gives one comparison on twin success, and a second one on FR3 success where it and its
+    reference are both pipeline-mode cells. A group of one cell gives none.
 
     Args:
         cells: the cells, e.g. of :func:`~franka_icem.experiments.cells.aggregate`.
         baseline: a cell label or planner name naming each group's reference, or None for each
             group's first cell.
+        group_by: ``experiment`` (compare within one experiment, task and mode) or ``task``
+            (within a task, across experiments and modes).
 
     Returns:
         The comparisons, in the order of ``cells``.
 
     Raises:
-        ConfigError: if ``baseline`` matches no cell's label or planner.
+        ConfigError: as :func:`reference_cells`.
     """
-    refs = reference_cells(cells, baseline)
+    refs = reference_cells(cells, baseline, group_by)
     out = []
     for c in cells:
-        ref = refs[group_key(c)]
+        ref = refs[group_key(c, group_by)]
         if ref is c:
             continue
-        for measure in ("twin", "fr3") if c.mode == "pipeline" else ("twin",):
+        both_pipeline = c.mode == "pipeline" and ref.mode == "pipeline"
+        for measure in ("twin", "fr3") if both_pipeline else ("twin",):
             out.append(compare_cells(c, ref, measure))
     return out

@@ -17,11 +17,19 @@ from collections.abc import Sequence
 from dataclasses import dataclass, fields
 from pathlib import Path
 
+from franka_icem.errors import ConfigError
 from franka_icem.experiments.cells import CellStats, aggregate, cells_from_rows
-from franka_icem.experiments.comparisons import Comparison, compare_with_references, group_key
+from franka_icem.experiments.comparisons import (
+    ANY,
+    Comparison,
+    check_grouping,
+    compare_with_references,
+    group_key,
+)
 from franka_icem.experiments.results import read_results
 
-__all__ = ["CellStats", "Comparison", "ReportResult", "aggregate", "cells_from_rows", "write_report"]
+__all__ = ["CellStats", "Comparison", "ReportResult", "aggregate", "cells_from_rows", "select_cells",
+           "write_report"]
 
 
 @dataclass(frozen=True)
@@ -69,14 +77,18 @@ def _interval(x: float, low: float, high: float, scale: float = 1.0, fmt: str = 
 
 
 def _comparison_lines(comparisons: Sequence[Comparison], cells: Sequence[CellStats],
-                      baseline: str | None) -> list[str]:
+                      baseline: str | None, group_by: str = "experiment") -> list[str]:
     rule = (f"the cell labelled `{_md_escape(baseline)}` (else the cell of that planner, else the task's "
             f"first cell)" if baseline is not None else "the task's first cell in the table above")
+    group = ("experiment, task and mode" if group_by == "experiment" else
+             "task, across the experiments and modes of the table (`--group-by task`: their cells ran "
+             "the same seeds on the same scene; a cell is compared on FR3 success only where it and "
+             "its reference are both pipeline cells)")
     lines = [
         "",
         "## Comparisons",
         "",
-        f"Each cell against the reference cell of its experiment, task and mode: {rule} "
+        f"Each cell against the reference cell of its {group}: {rule} "
         "(`franka-icem report --baseline LABEL`). Differences are cell minus reference. Success "
         "rates over all finished episodes: difference with Newcombe's hybrid score 95 % interval, "
         "Fisher's exact test. Over the seeds both cells ran (paired): McNemar's exact test on the "
@@ -91,13 +103,24 @@ def _comparison_lines(comparisons: Sequence[Comparison], cells: Sequence[CellSta
     if baseline is not None:
         groups: dict[tuple[str, str, str], list[CellStats]] = {}
         for cell in cells:
-            groups.setdefault(group_key(cell), []).append(cell)
-        for (experiment, task, mode), group in groups.items():
-            if len(group) > 1 and not any(baseline in (c.label, c.planner) for c in group):
-                lines += [f"- {_md_escape(experiment)}, {task}, {mode}: no cell matches the baseline; "
-                          f"the reference is its first cell, `{_md_escape(group[0].label)}`."]
+            groups.setdefault(group_key(cell, group_by), []).append(cell)
+        for (experiment, task, mode), members in groups.items():
+            if len(members) > 1 and not any(baseline in (c.label, c.planner) for c in members):
+                where = task if experiment == ANY else f"{_md_escape(experiment)}, {task}, {mode}"
+                lines += [f"- {where}: no cell matches the baseline; "
+                          f"the reference is its first cell, `{_md_escape(members[0].label)}`."]
         if lines[-1]:
             lines.append("")
+    limits = {c.cell_id: c.max_steps for c in cells}
+    for c in comparisons:
+        if c.measure == "twin" and limits[c.cell_id] != limits[c.reference_id]:
+            lines.append(
+                f"- {c.task}, `{_md_escape(c.label)}` (limit {limits[c.cell_id]} steps) against "
+                f"`{_md_escape(c.reference_label)}` (limit {limits[c.reference_id]}): the limits differ, "
+                f"so a failure counts as {max(limits[c.cell_id], limits[c.reference_id]) + 1} and the "
+                "cell with the longer limit could succeed where the other had stopped.")
+    if lines[-1]:
+        lines.append("")
     if not comparisons:
         return [*lines, "No task has two cells to compare."]
     lines += [
@@ -119,10 +142,11 @@ def _comparison_lines(comparisons: Sequence[Comparison], cells: Sequence[CellSta
     return lines
 
 
-def _markdown(cells: Sequence[CellStats], source: Path, n_rows: int, figures: Sequence[Path],
-              out_dir: Path, comparisons: Sequence[Comparison] = (), baseline: str | None = None) -> str:
+def _markdown(cells: Sequence[CellStats], sources: Sequence[Path], n_rows: int, figures: Sequence[Path],
+              out_dir: Path, comparisons: Sequence[Comparison] = (), baseline: str | None = None,
+              group_by: str = "experiment") -> str:
     lines = [
-        f"# Experiment report: `{source.name}`",
+        f"# Experiment report: {', '.join(f'`{p.name}`' for p in sources)}",
         "",
         f"{n_rows} rows, {len(cells)} cells, {sum(c.n for c in cells)} finished episodes, "
         f"{sum(c.errors for c in cells)} error rows. Success is the task's success test in the twin "
@@ -161,7 +185,7 @@ def _markdown(cells: Sequence[CellStats], source: Path, n_rows: int, figures: Se
                 f"{_num(1e3 * c.tcp_tracking_median_m, '.2f')} / {_num(1e3 * c.tcp_tracking_max_m, '.2f')} | "
                 f"{_md_escape(reasons)} |")
     if cells:
-        lines += _comparison_lines(comparisons, cells, baseline)
+        lines += _comparison_lines(comparisons, cells, baseline, group_by)
     failing = [c for c in cells if c.errors]
     if failing:
         lines += ["", "## Errors", ""]
@@ -185,29 +209,59 @@ def _csv(header: Sequence[str], rows: Sequence[dict[str, object]]) -> str:
     return buf.getvalue()
 
 
-def write_report(results: str | Path, out_dir: str | Path, figures: bool = True,
-                 baseline: str | None = None) -> ReportResult:
+def select_cells(cells: Sequence[CellStats], labels: Sequence[str] | None) -> list[CellStats]:
+    """The cells whose label is one of ``labels`` (all of them for None), in their order.
+
+    Raises:
+        ConfigError: if a label is no cell's, naming the labels there are.
+    """
+    if labels is None:
+        return list(cells)
+    known = dict.fromkeys(c.label for c in cells)
+    missing = [label for label in labels if label not in known]
+    if missing:
+        raise ConfigError(f"no cell is labelled {', '.join(repr(m) for m in missing)}; labels: "
+                          f"{', '.join(repr(k) for k in known)}")
+    return [c for c in cells if c.label in set(labels)]
+
+
+def write_report(results: str | Path | Sequence[str | Path], out_dir: str | Path, figures: bool = True,
+                 baseline: str | None = None, group_by: str = "experiment",
+                 labels: Sequence[str] | None = None) -> ReportResult:
     """Aggregate ``results`` into ``out_dir``: ``report.md``, ``aggregate.csv``,
     ``comparisons.csv`` and the figures.
 
     Args:
-        results: a results file.
+        results: a results file, or several (their rows together; an episode id is unique to its
+            experiment, so files of different experiments do not overlap).
         out_dir: output directory (created).
         figures: draw the PNG figures.
         baseline: the label (else the planner) of the reference cell each cell of a task is
             compared with; None: each task's first cell
             (:func:`~franka_icem.experiments.comparisons.reference_cells`).
+        group_by: ``experiment``: compare within each experiment, task and mode; ``task``: within
+            each task, across experiments and modes (for cells of several files that ran the same
+            seeds on the same scene).
+        labels: report only the cells with these labels; None: every cell.
 
     Raises:
-        ResultsFileError: if ``results`` is not a results file.
-        ConfigError: if ``baseline`` is no cell's label or planner.
+        ResultsFileError: if a file is not a results file.
+        ConfigError: if ``baseline`` is no cell's label or planner, a label is no cell's, or
+            ``group_by`` is unknown.
     """
     from franka_icem.io_utils import atomic_write_text
 
-    results, out = Path(results), Path(out_dir)
-    rows = read_results(results)
-    cells = cells_from_rows(rows)
-    comparisons = compare_with_references(cells, baseline)
+    check_grouping(group_by)
+    sources = [Path(results)] if isinstance(results, (str, Path)) else [Path(p) for p in results]
+    if not sources:
+        raise ConfigError("no results file given")
+    out = Path(out_dir)
+    rows = [row for path in sources for row in read_results(path)]
+    cells = select_cells(cells_from_rows(rows), labels)
+    if labels is not None:
+        kept = {c.cell_id for c in cells}
+        rows = [row for row in rows if row["cell_id"] in kept]
+    comparisons = compare_with_references(cells, baseline, group_by)
     out.mkdir(parents=True, exist_ok=True)
     drawn: list[Path] = []
     if figures and cells:
@@ -219,6 +273,6 @@ def write_report(results: str | Path, out_dir: str | Path, figures: bool = True,
     comp = atomic_write_text(out / "comparisons.csv",
                              _csv([f.name for f in fields(Comparison)], [c.row() for c in comparisons]))
     md = atomic_write_text(out / "report.md",
-                           _markdown(cells, results, len(rows), drawn, out, comparisons, baseline))
+                           _markdown(cells, sources, len(rows), drawn, out, comparisons, baseline, group_by))
     return ReportResult(cells=tuple(cells), markdown=md, aggregate_csv=agg, figures=tuple(drawn),
                         comparisons_csv=comp, comparisons=tuple(comparisons))
