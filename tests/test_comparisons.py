@@ -177,7 +177,8 @@ def test_cli_report_baseline(results: Path, tmp_path: Path) -> None:
 
 # A second experiment on the same task and seeds as PLAN: a cell of cmp's seeds 0-9 with another
 # experiment name (its own results file), whose cell "C" succeeds on seeds 0-4 in 40 + s steps, and
-# a pipeline cell "R" (all successes, 12 + s steps) with a longer limit.
+# a pipeline cell "R" with a longer limit (80): all successes, in 12 + s steps, seed 9 in 70 (its
+# success test held from step 65 on, after A's limit of 50).
 OTHER: dict[str, Any] = {
     "name": "cmp_other", "task": "push", "max_steps": 50, "seeds": "0-9",
     "cell": [{"planner": "icem", "reward": "dense", "label": "C"}],
@@ -195,7 +196,8 @@ def _write_other(path: Path) -> None:
             out.append({**episode_row(e), "status": "ok", "success": won, "steps": 40 + e.seed if won else 50,
                         "wall_time_s": 1.0, "physics_steps": 100})
         for e in experiment_from_dict(OTHER_PIPE).episodes():
-            out.append({**episode_row(e), "status": "ok", "success": True, "steps": 12 + e.seed,
+            out.append({**episode_row(e), "status": "ok", "success": True,
+                        "steps": 70 if e.seed == 9 else 12 + e.seed,
                         "wall_time_s": 1.0, "physics_steps": 100, "validated": True, "fr3_success": True})
 
 
@@ -215,15 +217,23 @@ def test_group_by_task_compares_across_files(results: Path, tmp_path: Path) -> N
     a = [15 + s if s in WINS["A"] else 51 for s in range(10)]
     d = np.array([(35 + s if s < 5 else 51) - a[s] for s in range(10)], dtype=float)
     np.testing.assert_allclose(c.wilcoxon_p, sps.wilcoxon(d[d != 0]).pvalue, rtol=1e-12)
-    # R's limit is 80: a failure would count as 81 on both sides, and the report says so
+    # R's limit is 80, A's 50: the pair is judged at 50, so R's seed 9 (success from step 65 on)
+    # is a failure there, and a failure counts as 51; the report says so
     r = by["R"]
-    d_r = np.array([(7 + s) - a[s] for s in range(10)], dtype=float)
-    d_r[8:] = [7 + 8 - 81, 7 + 9 - 81]
+    assert (r.judged_at, r.successes, r.n, r.only_cell, r.only_reference) == (50, 9, 10, 1, 0)
+    d_r = np.array([(7 + s) - a[s] for s in range(8)] + [7 + 8 - 51, 0], dtype=float)
     np.testing.assert_allclose(r.steps_difference, hodges_lehmann(d_r)[0], atol=1e-12)
+    np.testing.assert_allclose(r.wilcoxon_p, sps.wilcoxon(d_r[d_r != 0]).pvalue, rtol=1e-12)
+    np.testing.assert_allclose(r.fisher_p, sps.fisher_exact([[9, 1], [8, 2]]).pvalue, rtol=1e-12)
+    # compared as before (each keeps its own verdict, a failure counts as the larger limit + 1)
+    own = compare_cells(next(x for x in report.cells if x.label == "R"),
+                        next(x for x in report.cells if x.label == "A"))
+    assert (own.judged_at, own.successes, own.only_cell) == (80, 10, 2)
     md = report.markdown.read_text()
     assert "`results.csv`, `other.csv`" in md.splitlines()[0]
     assert "across the experiments and modes" in md
-    assert "`R` (limit 80 steps) against `A` (limit 50): the limits differ, so a failure counts as 81" in md
+    assert ("`R` (limit 80 steps) against `A` (limit 50): the limits differ; both are judged at 50 steps "
+            "(a success after step 50 counts as a failure, a failure as 51)") in md
     with (out / "comparisons.csv").open() as f:
         assert {row["reference_experiment"] for row in csv.DictReader(f)} == {"cmp", "cmp_pipe"}
     # the default grouping keeps the files' experiments apart: C and R have no reference but themselves

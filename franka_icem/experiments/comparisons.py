@@ -23,6 +23,11 @@ Steps to success of a seed: the control step from which its success test held to
 ``max_steps + 1`` (the larger limit of the two cells), worse than any success, so a pair where one
 side failed says "slower" and a pair where both failed is a tie. Differences are cell minus
 reference: a positive rate difference or a negative steps difference favours the cell.
+
+Grouped by task (cells of different experiments), a pair whose limits differ is judged at the
+shorter limit T on twin success (``common_limit``): a success whose test first held to the end
+after step T counts as a failure, and a failure as T + 1, as if both had run T steps (with the
+default transfer alignment a T-step run is the first T steps of a longer one).
 """
 
 from __future__ import annotations
@@ -92,6 +97,8 @@ class Comparison:
             or fewer than 6 shared seeds).
         rank_biserial: matched-pairs rank-biserial correlation of the steps differences, in
             [-1, 1] (negative: the cell succeeds sooner); nan when unpaired.
+        judged_at: [control steps] the episode limit the pair is judged at: the larger of the
+            two cells' (a failure counts as judged_at + 1), or the shorter with ``common_limit``.
     """
 
     experiment: str
@@ -121,6 +128,7 @@ class Comparison:
     steps_difference_low: float
     steps_difference_high: float
     rank_biserial: float
+    judged_at: int
 
     @property
     def paired(self) -> bool:
@@ -132,27 +140,38 @@ class Comparison:
         return {k: "" if v is None else v for k, v in asdict(self).items()}
 
 
-def _won(o: EpisodeOutcome, measure: str) -> bool:
-    return o.fr3_success if measure == "fr3" else o.success
+def _won(o: EpisodeOutcome, measure: str, limit: int | None = None) -> bool:
+    if measure == "fr3":
+        return o.fr3_success
+    return o.success and (limit is None or (o.success_step is not None and o.success_step <= limit))
 
 
-def _steps(o: EpisodeOutcome, measure: str, failed: int) -> int:
-    if not _won(o, measure) or o.success_step is None:
+def _steps(o: EpisodeOutcome, measure: str, failed: int, limit: int | None = None) -> int:
+    if not _won(o, measure, limit) or o.success_step is None:
         return failed
     return o.success_step
 
 
-def _counts(cell: CellStats, measure: str) -> tuple[int, int]:
-    return (cell.fr3_successes, cell.pipeline_n) if measure == "fr3" else (cell.successes, cell.n)
+def _counts(cell: CellStats, measure: str, limit: int | None = None) -> tuple[int, int]:
+    if measure == "fr3":
+        return cell.fr3_successes, cell.pipeline_n
+    if limit is None:
+        return cell.successes, cell.n
+    return sum(_won(o, measure, limit) for o in cell.outcomes), cell.n
 
 
-def compare_cells(cell: CellStats, reference: CellStats, measure: str = "twin") -> Comparison:
+def compare_cells(cell: CellStats, reference: CellStats, measure: str = "twin",
+                  common_limit: bool = False) -> Comparison:
     """Compare ``cell`` with ``reference`` on one success measure.
 
     Args:
         cell: the compared cell.
         reference: the reference cell (normally of the same experiment, task and mode).
         measure: ``twin`` or ``fr3`` (:data:`MEASURES`).
+        common_limit: where the two cells' episode limits differ, judge twin success at the
+            shorter one, T: a success whose test first held to the end after step T is a failure,
+            a failure counts as T + 1. Otherwise each episode keeps its own verdict and a failure
+            counts as the larger limit + 1.
 
     Returns:
         The comparison; paired statistics over the seeds both cells finished.
@@ -162,18 +181,21 @@ def compare_cells(cell: CellStats, reference: CellStats, measure: str = "twin") 
     """
     if measure not in MEASURES:
         raise ConfigError(f"unknown success measure {measure!r}; valid: {', '.join(MEASURES)}")
-    k, n = _counts(cell, measure)
-    k_ref, n_ref = _counts(reference, measure)
+    limit = (min(cell.max_steps, reference.max_steps)
+             if common_limit and measure == "twin" and cell.max_steps != reference.max_steps else None)
+    k, n = _counts(cell, measure, limit)
+    k_ref, n_ref = _counts(reference, measure, limit)
     diff = k / n - k_ref / n_ref if n and n_ref else math.nan
     low, high = newcombe_interval(k, n, k_ref, n_ref, CONFIDENCE)
     mine = {o.seed: o for o in cell.outcomes}
     theirs = {o.seed: o for o in reference.outcomes}
     shared = sorted(mine.keys() & theirs.keys())
-    failed = max(cell.max_steps, reference.max_steps) + 1
-    only_cell = sum(_won(mine[s], measure) and not _won(theirs[s], measure) for s in shared)
-    only_ref = sum(_won(theirs[s], measure) and not _won(mine[s], measure) for s in shared)
-    d = np.array([_steps(mine[s], measure, failed) - _steps(theirs[s], measure, failed) for s in shared],
-                 dtype=float)
+    judged_at = limit if limit is not None else max(cell.max_steps, reference.max_steps)
+    failed = judged_at + 1
+    only_cell = sum(_won(mine[s], measure, limit) and not _won(theirs[s], measure, limit) for s in shared)
+    only_ref = sum(_won(theirs[s], measure, limit) and not _won(mine[s], measure, limit) for s in shared)
+    d = np.array([_steps(mine[s], measure, failed, limit) - _steps(theirs[s], measure, failed, limit)
+                  for s in shared], dtype=float)
     paired = bool(shared)
     est, est_low, est_high = hodges_lehmann(d, CONFIDENCE) if paired else (math.nan,) * 3
     return Comparison(
@@ -189,6 +211,7 @@ def compare_cells(cell: CellStats, reference: CellStats, measure: str = "twin") 
         sign_p=sign_test(d) if paired else None,
         steps_difference=est, steps_difference_low=est_low, steps_difference_high=est_high,
         rank_biserial=rank_biserial(d) if paired else math.nan,
+        judged_at=judged_at,
     )
 
 
@@ -276,7 +299,8 @@ def compare_with_references(cells: Sequence[CellStats], baseline: str | None = N
         baseline: a cell label or planner name naming each group's reference, or None for each
             group's first cell.
         group_by: ``experiment`` (compare within one experiment, task and mode) or ``task``
-            (within a task, across experiments and modes).
+            (within a task, across experiments and modes; a pair with different limits is judged
+            at the shorter, ``compare_cells(common_limit=True)``).
 
     Returns:
         The comparisons, in the order of ``cells``.
@@ -292,5 +316,5 @@ def compare_with_references(cells: Sequence[CellStats], baseline: str | None = N
             continue
         both_pipeline = c.mode == "pipeline" and ref.mode == "pipeline"
         for measure in ("twin", "fr3") if both_pipeline else ("twin",):
-            out.append(compare_cells(c, ref, measure))
+            out.append(compare_cells(c, ref, measure, common_limit=group_by == "task"))
     return out

@@ -114,11 +114,14 @@ def _comparison_lines(comparisons: Sequence[Comparison], cells: Sequence[CellSta
     limits = {c.cell_id: c.max_steps for c in cells}
     for c in comparisons:
         if c.measure == "twin" and limits[c.cell_id] != limits[c.reference_id]:
-            lines.append(
-                f"- {c.task}, `{_md_escape(c.label)}` (limit {limits[c.cell_id]} steps) against "
-                f"`{_md_escape(c.reference_label)}` (limit {limits[c.reference_id]}): the limits differ, "
-                f"so a failure counts as {max(limits[c.cell_id], limits[c.reference_id]) + 1} and the "
-                "cell with the longer limit could succeed where the other had stopped.")
+            pair = (f"- {c.task}, `{_md_escape(c.label)}` (limit {limits[c.cell_id]} steps) against "
+                    f"`{_md_escape(c.reference_label)}` (limit {limits[c.reference_id]}): the limits differ")
+            if c.judged_at < max(limits[c.cell_id], limits[c.reference_id]):
+                lines.append(f"{pair}; both are judged at {c.judged_at} steps (a success after step "
+                             f"{c.judged_at} counts as a failure, a failure as {c.judged_at + 1}).")
+            else:
+                lines.append(f"{pair}, so a failure counts as {c.judged_at + 1} and the cell with the "
+                             "longer limit could succeed where the other had stopped.")
     if lines[-1]:
         lines.append("")
     if not comparisons:
