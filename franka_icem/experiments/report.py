@@ -235,8 +235,9 @@ def write_report(results: str | Path | Sequence[str | Path], out_dir: str | Path
     ``comparisons.csv`` and the figures.
 
     Args:
-        results: a results file, or several (their rows together; an episode id is unique to its
-            experiment, so files of different experiments do not overlap).
+        results: a results file, or several (their rows together: an episode id is a hash of
+            the configuration and seed, so an episode in two files is one episode, of which the
+            report keeps one row, as within one file).
         out_dir: output directory (created).
         figures: draw the PNG figures.
         baseline: the label (else the planner) of the reference cell each cell of a task is
