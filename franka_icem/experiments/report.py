@@ -225,7 +225,8 @@ def select_cells(cells: Sequence[CellStats], labels: Sequence[str] | None) -> li
     if missing:
         raise ConfigError(f"no cell is labelled {', '.join(repr(m) for m in missing)}; labels: "
                           f"{', '.join(repr(k) for k in known)}")
-    return [c for c in cells if c.label in set(labels)]
+    wanted = set(labels)
+    return [c for c in cells if c.label in wanted]
 
 
 def write_report(results: str | Path | Sequence[str | Path], out_dir: str | Path, figures: bool = True,
