@@ -257,7 +257,17 @@ def test_report_cell_filter_and_bad_grouping(results: Path, tmp_path: Path) -> N
         write_report([results, other], tmp_path / "z", figures=False, labels=["Z"])
     with pytest.raises(ConfigError, match="unknown grouping 'seed'; valid: experiment, task"):
         write_report(results, tmp_path / "g", figures=False, group_by="seed")
-    assert not (tmp_path / "z").exists() and not (tmp_path / "g").exists()
+    # a task filter keeps that task's cells; with labels, the labels are looked for among them
+    tasks = {c.task for c in write_report([results, other], tmp_path / "all", figures=False).cells}
+    assert "reach" in tasks and len(tasks) > 1
+    push = write_report([results, other], tmp_path / "push", figures=False, tasks=["push"])
+    assert push.cells and {c.task for c in push.cells} == {"push"}
+    assert "reach" not in push.markdown.read_text()
+    with pytest.raises(ConfigError, match=r"no cell is of task 'slide'; tasks: 'push', 'reach'"):
+        write_report([results, other], tmp_path / "t", figures=False, tasks=["push", "slide"])
+    with pytest.raises(ConfigError, match="no cell is labelled 'A'; labels: 'Q', 'P'$"):
+        write_report(results, tmp_path / "ra", figures=False, tasks=["reach"], labels=["A"])
+    assert not any((tmp_path / d).exists() for d in ("z", "g", "t", "ra"))
 
 
 def test_ambiguous_baseline_across_experiments(results: Path, tmp_path: Path) -> None:
@@ -286,6 +296,7 @@ def test_cli_report_several_files(results: Path, tmp_path: Path) -> None:
     for argv, message in (
             (["--group-by", "cell"], "unknown grouping 'cell'; valid: experiment, task"),
             (["--cell", "nope"], "no cell is labelled 'nope'"),
+            (["--task", "shelf9"], "no cell is of task 'shelf9'"),
             (["--parquet"], "--parquet converts one results file; 2 were given")):
         res = runner.invoke(app, ["report", str(results), str(other), "-o", str(tmp_path / "bad"),
                                   "--no-figures", *argv])

@@ -206,6 +206,9 @@ def report(
     cell: Annotated[list[str] | None, typer.Option(
         "--cell", metavar="LABEL",
         help="Report only the cells with this label; repeatable. Default: every cell.")] = None,
+    task: Annotated[list[str] | None, typer.Option(
+        "--task", metavar="TASK",
+        help="Report only the cells of this task; repeatable. Default: every task.")] = None,
 ) -> None:
     """Aggregate results per cell (episodes that differ only by seed): success rate, std over
     seeds, 95 % Wilson interval, mean steps and wall time; compare every cell of a task (same
@@ -221,7 +224,7 @@ def report(
     if parquet and len(results) != 1:
         raise ConfigError(f"--parquet converts one results file; {len(results)} were given")
     result = write_report(results, out_dir, figures=figures, baseline=baseline, group_by=group_by,
-                          labels=cell or None)
+                          labels=cell or None, tasks=task or None)
     names = ", ".join(p.name for p in results)
     table = Table(title=f"{names}: {len(result.cells)} cells")
     for col in ("task", "label", "n", "success", "95 % CI", "errors"):

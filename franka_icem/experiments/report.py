@@ -212,26 +212,34 @@ def _csv(header: Sequence[str], rows: Sequence[dict[str, object]]) -> str:
     return buf.getvalue()
 
 
-def select_cells(cells: Sequence[CellStats], labels: Sequence[str] | None) -> list[CellStats]:
-    """The cells whose label is one of ``labels`` (all of them for None), in their order.
+def select_cells(cells: Sequence[CellStats], labels: Sequence[str] | None,
+                 tasks: Sequence[str] | None = None) -> list[CellStats]:
+    """The cells whose label is one of ``labels`` and whose task is one of ``tasks`` (None: any),
+    in their order.
 
     Raises:
-        ConfigError: if a label is no cell's, naming the labels there are.
+        ConfigError: if a label or task is no cell's, naming those there are (among the cells
+            of the wanted tasks, for a label).
     """
-    if labels is None:
-        return list(cells)
-    known = dict.fromkeys(c.label for c in cells)
-    missing = [label for label in labels if label not in known]
-    if missing:
-        raise ConfigError(f"no cell is labelled {', '.join(repr(m) for m in missing)}; labels: "
-                          f"{', '.join(repr(k) for k in known)}")
-    wanted = set(labels)
-    return [c for c in cells if c.label in wanted]
+    out = list(cells)
+    for key, wanted, name in ((lambda c: c.task, tasks, "task"), (lambda c: c.label, labels, "label")):
+        if wanted is None:
+            continue
+        known = dict.fromkeys(key(c) for c in out)
+        missing = [w for w in wanted if w not in known]
+        if missing:
+            verb = "is of task" if name == "task" else "is labelled"
+            raise ConfigError(f"no cell {verb} {', '.join(repr(m) for m in missing)}; {name}s: "
+                              f"{', '.join(repr(k) for k in known)}")
+        keep = set(wanted)
+        out = [c for c in out if key(c) in keep]
+    return out
 
 
 def write_report(results: str | Path | Sequence[str | Path], out_dir: str | Path, figures: bool = True,
                  baseline: str | None = None, group_by: str = "experiment",
-                 labels: Sequence[str] | None = None) -> ReportResult:
+                 labels: Sequence[str] | None = None,
+                 tasks: Sequence[str] | None = None) -> ReportResult:
     """Aggregate ``results`` into ``out_dir``: ``report.md``, ``aggregate.csv``,
     ``comparisons.csv`` and the figures.
 
@@ -248,11 +256,12 @@ def write_report(results: str | Path | Sequence[str | Path], out_dir: str | Path
             each task, across experiments and modes (for cells of several files that ran the same
             seeds on the same scene).
         labels: report only the cells with these labels; None: every cell.
+        tasks: report only the cells of these tasks; None: every task.
 
     Raises:
         ResultsFileError: if a file is not a results file.
-        ConfigError: if ``baseline`` is no cell's label or planner, a label is no cell's, or
-            ``group_by`` is unknown.
+        ConfigError: if ``baseline`` is no cell's label or planner, a label or task is no cell's,
+            or ``group_by`` is unknown.
     """
     from franka_icem.io_utils import atomic_write_text
 
@@ -262,8 +271,8 @@ def write_report(results: str | Path | Sequence[str | Path], out_dir: str | Path
         raise ConfigError("no results file given")
     out = Path(out_dir)
     rows = [row for path in sources for row in read_results(path)]
-    cells = select_cells(cells_from_rows(rows), labels)
-    if labels is not None:
+    cells = select_cells(cells_from_rows(rows), labels, tasks)
+    if labels is not None or tasks is not None:
         kept = {c.cell_id for c in cells}
         rows = [row for row in rows if row["cell_id"] in kept]
     comparisons = compare_with_references(cells, baseline, group_by)
