@@ -265,7 +265,7 @@ def test_report_cell_filter_and_bad_grouping(results: Path, tmp_path: Path) -> N
     assert "reach" not in push.markdown.read_text()
     with pytest.raises(ConfigError, match=r"no cell is of task 'slide'; tasks: 'push', 'reach'"):
         write_report([results, other], tmp_path / "t", figures=False, tasks=["push", "slide"])
-    with pytest.raises(ConfigError, match="no cell is labelled 'A'; labels: 'Q', 'P'$"):
+    with pytest.raises(ConfigError, match=r"no cell is labelled 'A'; labels: 'Q', 'P'$"):
         write_report(results, tmp_path / "ra", figures=False, tasks=["reach"], labels=["A"])
     assert not any((tmp_path / d).exists() for d in ("z", "g", "t", "ra"))
 
