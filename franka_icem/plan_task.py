@@ -259,12 +259,33 @@ WORKSPACE_BOUNDS = ("bounds_low", "bounds_high")
 """The keys of :func:`twin_workspace` that may differ between an upstream library and the twin
 it is used in: the twin clips the TCP to its own bounds, the action semantics are the rest."""
 
+GRIPPER_KEYS = ("gripper_mode", "gripper_gain", "gripper_blocking")
+"""The keys of :func:`twin_workspace` that give ``a[3]`` its meaning. They may differ where one
+of the two hands is ``closed`` (reach, push, slide: Fetch's ``block_gripper``), whose twin
+ignores ``a[3]``: the TCP channels still mean the same, and ``a[3]`` either meant nothing
+upstream (a Push library's ``a[3]`` is what its planner sampled and the twin ignored, kept as
+recorded, as the paper's Fetch Push elites were) or means nothing downstream."""
+
 
 def same_action_semantics(a: dict[str, Any], b: dict[str, Any]) -> bool:
     """Whether action sequences recorded in workspace ``a`` move the TCP as they do in ``b``:
-    every key of :func:`twin_workspace` but the workspace bounds is equal."""
-    return workspace_hash({k: v for k, v in a.items() if k not in WORKSPACE_BOUNDS}) == \
-        workspace_hash({k: v for k, v in b.items() if k not in WORKSPACE_BOUNDS})
+    every key of :func:`twin_workspace` but the workspace bounds is equal, and the gripper keys
+    too unless one of the two hands is ``closed`` (:data:`GRIPPER_KEYS`)."""
+    closed = "closed" in (a.get("gripper_mode"), b.get("gripper_mode"))
+    ignored = WORKSPACE_BOUNDS + (GRIPPER_KEYS if closed else ())
+    return workspace_hash({k: v for k, v in a.items() if k not in ignored}) == \
+        workspace_hash({k: v for k, v in b.items() if k not in ignored})
+
+
+def gripper_semantics(library: dict[str, Any], twin: dict[str, Any]) -> str | None:
+    """How a library's ``a[3]`` reads in this twin where the two hands differ (None where they
+    agree): what the plan's metadata records beside the library."""
+    if all(library.get(k) == twin.get(k) for k in GRIPPER_KEYS):
+        return None
+    if twin.get("gripper_mode") == "closed":
+        return "this twin's hand is closed: the library's a[3] is ignored"
+    return ("the library was recorded with the hand closed: its a[3] is what its planner sampled "
+            "and its twin ignored, kept as recorded")
 
 
 def make_twin_problem(env: TwinEnv, task: Task, episode: Episode, reward: str) -> RolloutProblem:
@@ -656,11 +677,16 @@ def _transfer_library(
             f"transfer library {str(library_path)!r} was recorded in another workspace "
             f"({library.workspace}) than this twin ({workspace}); rebuild it for this twin"
         )
-    if library.workspace_id != workspace_hash(workspace):  # the same motion, other TCP bounds
+    if any(library.workspace.get(k) != workspace[k] for k in WORKSPACE_BOUNDS):  # other TCP bounds
         source = {**source, "workspace_bounds": {k: library.workspace.get(k) for k in WORKSPACE_BOUNDS}}
         log.info("transfer library %s was recorded within TCP bounds %s .. %s; this twin's are %s .. %s",
                     library_path, library.workspace.get("bounds_low"), library.workspace.get("bounds_high"),
                     workspace["bounds_low"], workspace["bounds_high"])
+    gripper = gripper_semantics(library.workspace, workspace)
+    if gripper is not None:  # a closed hand on one side
+        source = {**source, "gripper": {"library": library.workspace.get("gripper_mode"),
+                                        "twin": workspace["gripper_mode"], "a3": gripper}}
+        log.info("transfer library %s: %s", library_path, gripper)
     return library, library_path, source
 
 

@@ -125,6 +125,30 @@ def test_a_library_from_a_twin_with_other_tcp_bounds_transfers() -> None:
     assert not same_action_semantics(push, {**slide, "tcp_max_speed": [0.5, 0.8, 0.6]})
     res = plan_task(TaskPlanConfig(task="slide", max_steps=1))
     assert res.plan.metadata["transfer"]["workspace_bounds"]["bounds_high"] == push["bounds_high"]
+    assert "gripper" not in res.plan.metadata["transfer"]  # both hands are closed
+
+
+def test_a_library_from_a_closed_hand_twin_transfers_to_a_binary_hand() -> None:
+    """Push and slide keep the hand closed and ignore a[3] (Fetch's block_gripper); stack's hand
+    opens and closes. Their TCP channels mean the same, so the paper's Push -> Stack and
+    Pick&Place -> Slide transfers run, and the plan says how a[3] reads; two binary hands that
+    differ (or any other key) still refuse."""
+    from franka_icem.plan_task import gripper_semantics, same_action_semantics, twin_workspace
+    from franka_icem.twin.config import default_twin
+
+    push, stack = twin_workspace(default_twin("push")), twin_workspace(default_twin("stack"))
+    assert (push["gripper_mode"], stack["gripper_mode"]) == ("closed", "binary")
+    assert same_action_semantics(push, stack) and same_action_semantics(stack, push)
+    assert not same_action_semantics(push, {**stack, "control_dt": 0.02})
+    assert not same_action_semantics(stack, {**stack, "gripper_blocking": not stack["gripper_blocking"]})
+    assert gripper_semantics(stack, stack) is None
+    assert "ignored" in str(gripper_semantics(stack, push))
+    assert "kept as recorded" in str(gripper_semantics(push, stack))
+    res = plan_task(TaskPlanConfig(task="stack", transfer_from="push", max_steps=1))
+    assert res.plan.metadata["transfer"]["gripper"] == {
+        "library": "closed", "twin": "binary", "a3": gripper_semantics(push, stack)}
+    res = plan_task(TaskPlanConfig(task="slide", transfer_from="pick_and_place", max_steps=1))
+    assert res.plan.metadata["transfer"]["gripper"]["twin"] == "closed"
 
 
 def test_every_task_has_defaults() -> None:
