@@ -2,7 +2,8 @@
 # Rebuild the combined claims reports of docs/results.md section 2 ("At 10 seeds per cell on the
 # bounded twin") from the results files in docs/results/. Each report compares cells of several
 # results files that ran the same seeds on the same twin (`franka-icem report --group-by task`);
-# a report whose results file does not exist yet is skipped with a message.
+# a report whose results file does not exist yet is skipped, and a cell without rows yet is
+# left out, each with a message.
 #
 #   docs/results/claims_bounded/make_reports.sh      (from the repository root)
 set -euo pipefail
@@ -14,15 +15,32 @@ FI=${FRANKA_ICEM:-franka-icem}
 report() {  # report NAME TASK|all BASELINE "FILE ..." CELL...
     local name=$1 task=$2 baseline=$3 files=$4
     shift 4
-    local f args=()
+    local f paths=() args=()
     for f in $files; do
         if [[ ! -f $R/$f ]]; then
             echo "skip $name: $R/$f does not exist yet" >&2
             return 0
         fi
-        args+=("$R/$f")
+        paths+=("$R/$f")
     done
-    for f in "$@"; do args+=(--cell "$f"); done
+    args+=("${paths[@]}")
+    # the cells that have rows yet (a pre-registered cell that has not run is left out, said)
+    local label
+    for label in "$@"; do
+        if python3 - "$label" "$task" "${paths[@]}" <<'PY'
+import csv, sys
+label, task = sys.argv[1:3]
+sys.exit(0 if any(row["label"] == label and task in ("all", row["task"])
+                  for path in sys.argv[3:] for row in csv.DictReader(open(path))) else 1)
+PY
+        then args+=(--cell "$label")
+        else echo "$name: no rows for cell '$label' yet" >&2
+        fi
+    done
+    if (( ${#args[@]} - ${#paths[@]} < 4 )); then  # fewer than two cells: nothing to compare
+        echo "skip $name: fewer than two of its cells have rows" >&2
+        return 0
+    fi
     [[ $task == all ]] || args+=(--task "$task")
     "$FI" report "${args[@]}" --group-by task --baseline "$baseline" --no-figures -o "$OUT/$name"
 }
