@@ -391,7 +391,7 @@ class TwinRun:
             return True
         env = self.env
         state = env.get_state()
-        records = (self.tcp, self.width, self.objects, self.applied, self.hand_events)
+        records: tuple[list[Any], ...] = (self.tcp, self.width, self.objects, self.applied, self.hand_events)
         lengths = [len(items) for items in records]
         monitor = self.contacts.snapshot()
         last = self.last_action

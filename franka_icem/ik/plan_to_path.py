@@ -537,7 +537,7 @@ def plan_to_joint_path(
     actions = _gripper_actions(plan, config, initially_closed, events)
     report = _tracking_report(plan, config, backend, q_first, tracked)
     held_sel = report.held_back
-    if np.any(held_sel):
+    if held_sel is not None and np.any(held_sel):
         logger.info("the obstacle constraint held the TCP back at %d waypoint(s), by at most %.1f mm",
                     int(np.sum(held_sel)), 1e3 * float(np.max(report.position_error[held_sel])))
     if not report.passed:
